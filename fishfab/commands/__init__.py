@@ -1,0 +1,1 @@
+"""One module per `fishfab` subcommand; each defines register(subparsers). See fishfab.cli."""

@@ -1,0 +1,34 @@
+"""Errors that fishfab reports to its users.
+
+Every error a user can cause (bad genes, a malformed CSV, a broken run folder, an impossible
+stiffness) is a FishfabError whose message names the file, field and allowed range where they
+apply. The CLI prints the message and exits with status 2; library callers catch the subclass.
+"""
+
+
+class FishfabError(Exception):
+    """Base class of every error fishfab reports to a user."""
+
+
+class DesignError(FishfabError, ValueError):
+    """A design's genes are out of range, non-physical, or the design name is unknown."""
+
+
+class SimulationError(FishfabError, RuntimeError):
+    """A simulation diverged or failed; never reported as a number."""
+
+
+class CalibrationDataError(FishfabError, ValueError):
+    """Bench data or a calibration file is malformed (names file, line and column)."""
+
+
+class StiffnessError(FishfabError, ValueError):
+    """A requested stiffness cannot be printed (names the nearest printable alternative)."""
+
+
+class RunFolderError(FishfabError, ValueError):
+    """An evolution run folder is missing, incomplete, corrupt or from an incompatible version."""
+
+
+class ExportError(FishfabError, RuntimeError):
+    """Fabrication output could not be produced (nothing partial is left behind)."""

@@ -1,0 +1,84 @@
+"""Atomic file output: nothing half-written after a failure.
+
+`atomic_write` writes a single file through a temporary sibling and os.replace; `staged_directory`
+lets a command build several files in a hidden temporary folder beside the target and moves them
+in only when every one of them was written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .errors import FishfabError
+
+
+def _check_writable_parent(path: Path) -> None:
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FishfabError(f"cannot create output folder {parent}: {exc.strerror or exc}") from exc
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise FishfabError(f"output folder {parent} is not writable")
+
+
+def atomic_write(path, data: bytes | str, encoding: str = "utf-8") -> Path:
+    """Write data to path atomically (temporary sibling, fsync, rename); return the path."""
+    path = Path(path)
+    _check_writable_parent(path)
+    payload = data.encode(encoding) if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(payload)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside `path` for a writer that needs a file name; rename on success."""
+    path = Path(path)
+    _check_writable_parent(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def staged_directory(out_dir):
+    """Yield a temporary folder; on success move every file in it into out_dir, else remove it.
+
+    out_dir is created if needed. Files already in out_dir that the stage does not write are left
+    alone; files it does write are replaced one by one with os.replace (atomic per file).
+    """
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FishfabError(f"cannot create output folder {out_dir}: {exc.strerror or exc}") from exc
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise FishfabError(f"output folder {out_dir} is not writable")
+    stage = Path(tempfile.mkdtemp(prefix=".fishfab-stage-", dir=out_dir))
+    try:
+        yield stage
+        for item in sorted(stage.iterdir()):
+            os.replace(item, out_dir / item.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)

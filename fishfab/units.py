@@ -1,0 +1,76 @@
+"""Unit conversions at the edges of fishfab, in one place.
+
+Inside the package every quantity is SI: metres, seconds, kilograms, newtons, watts, pascals,
+radians, N·m/rad for the joint spring constant K_s. The CLI, notebooks and CAD files speak the
+units a bench user thinks in (cm, cm/s, mW, mm, µN·m/rad); they convert here and nowhere else.
+"""
+
+# Conversions divide or multiply by exact integer factors so that the values of paper Tables 1-2
+# convert to the nearest double of the SI value (50 µN·m/rad -> exactly 5e-5, the Table 1 bound).
+CM_PER_M = 100.0  # [cm / m]
+MM_PER_M = 1000.0  # [mm / m]
+MW_PER_W = 1000.0  # [mW / W]
+UNM_PER_NM = 1e6  # [µN·m / N·m]
+PA_PER_MPA = 1e6  # [Pa / MPa]
+CM2_PER_M2 = 1e4  # [cm^2 / m^2]
+M_PER_CM = 1 / CM_PER_M  # [m / cm], for display multipliers only
+
+
+def cm_to_m(x):
+    """Return x [cm] in metres [m]."""
+    return x / CM_PER_M
+
+
+def m_to_cm(x):
+    """Return x [m] in centimetres [cm]."""
+    return x * CM_PER_M
+
+
+def mm_to_m(x):
+    """Return x [mm] in metres [m]."""
+    return x / MM_PER_M
+
+
+def m_to_mm(x):
+    """Return x [m] in millimetres [mm]."""
+    return x * MM_PER_M
+
+
+def cm_s_to_m_s(x):
+    """Return a speed x [cm/s] in [m/s]."""
+    return x / CM_PER_M
+
+
+def m_s_to_cm_s(x):
+    """Return a speed x [m/s] in [cm/s]."""
+    return x * CM_PER_M
+
+
+def w_to_mw(x):
+    """Return a power x [W] in milliwatts [mW]."""
+    return x * MW_PER_W
+
+
+def mw_to_w(x):
+    """Return a power x [mW] in watts [W]."""
+    return x / MW_PER_W
+
+
+def nm_to_unm(x):
+    """Return a spring constant x [N·m/rad] in [µN·m/rad]."""
+    return x * UNM_PER_NM
+
+
+def unm_to_nm(x):
+    """Return a spring constant x [µN·m/rad] in [N·m/rad]."""
+    return x / UNM_PER_NM
+
+
+def m2_to_cm2(x):
+    """Return an area x [m^2] in [cm^2]."""
+    return x * CM2_PER_M2
+
+
+def pa_to_mpa(x):
+    """Return a modulus x [Pa] in [MPa]."""
+    return x / PA_PER_MPA

@@ -1,0 +1,18 @@
+import pytest
+
+from fishfab import cli
+
+
+def test_help_lists_subcommands(capsys):
+    assert cli.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "fishfab" in out
+
+
+def test_no_command_prints_help_and_fails(capsys):
+    assert cli.main([]) == 2
+
+
+def test_version(capsys):
+    assert cli.main(["--version"]) == 0
+    assert "fishfab" in capsys.readouterr().out
