@@ -16,6 +16,13 @@ from pathlib import Path
 from .errors import FishfabError
 
 
+def _default_mode() -> int:
+    """Return the mode a plainly created file gets (0o666 less the umask); mkstemp would give 0o600."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def _check_writable_parent(path: Path) -> None:
     parent = path.parent
     try:
@@ -37,6 +44,7 @@ def atomic_write(path, data: bytes | str, encoding: str = "utf-8") -> Path:
             fh.write(payload)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -54,6 +62,7 @@ def atomic_path(path):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -79,6 +88,8 @@ def staged_directory(out_dir):
     try:
         yield stage
         for item in sorted(stage.iterdir()):
+            if item.is_file():
+                os.chmod(item, _default_mode())
             os.replace(item, out_dir / item.name)
     finally:
         shutil.rmtree(stage, ignore_errors=True)

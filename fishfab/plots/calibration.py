@@ -1,0 +1,88 @@
+"""Fig. 16 of the paper, redrawn from a calibration: E against t_inner with both fits and their bands.
+
+Axes in edge units (t_inner mm, E MPa or GPa) converted with fishfab.units. `calibration_figure`
+returns a matplotlib Figure (no pyplot state, safe in the CLI); `figure_bytes` renders it for an
+atomic write.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .. import units
+
+COLOURS = {"line": "tab:orange", "sandwich": "tab:blue", "data": "black", "design": "tab:red"}
+DPI = 120
+
+
+def calibration_figure(calibration, designs=None, n_points: int = 241) -> Figure:
+    """Return the calibration figure: (a) fig. 16 on linear axes, (b) log E with required moduli.
+
+    Specimen means with error bars of the spread over replicates (1 sd); the paper's best-fit line
+    and the sandwich model with 95 % confidence bands; the measured t_inner range shaded. designs:
+    optional {name: required E [Pa]} drawn as horizontal lines in panel (b).
+    """
+    cal = calibration
+    h = cal.thickness_m
+    t = np.linspace(0.0, h, n_points)
+    t_mm = units.m_to_mm(t)
+    spec_t = units.m_to_mm(np.array([s.t_inner_m for s in cal.specimens]))
+    spec_e = np.array([s.youngs_modulus_mean_pa for s in cal.specimens])
+    spec_sd = np.array([s.youngs_modulus_sd_pa for s in cal.specimens])
+    lo, hi = (units.m_to_mm(v) for v in cal.t_inner_range_m)
+
+    fig = Figure(figsize=(11.0, 4.6), dpi=DPI)
+    ax_lin, ax_log = fig.subplots(1, 2)
+    for ax, scale in ((ax_lin, "linear"), (ax_log, "log")):
+        div = 1e9 if scale == "linear" else 1e6
+        ax.axvspan(lo, hi, color="0.92", zorder=0, label="measured t_inner range")
+        for name, model in (("line", cal.line), ("sandwich", cal.sandwich)):
+            e = np.asarray(model.modulus(t))
+            b_lo, b_hi = model.band(t)
+            chosen = " (chosen)" if name == cal.chosen_model else ""
+            cv = cal.cv_scores.get(name)
+            cv_text = f", CV rms rel. err. {100 * cv.rms_relative_error:.3g} %" if cv else ""
+            if scale == "log":
+                keep = e > 0
+                ax.plot(t_mm[keep], e[keep] / div, color=COLOURS[name], lw=1.6,
+                        label=f"{name} fit{chosen}{cv_text}")
+                ax.fill_between(t_mm, np.where(b_lo > 0, b_lo, np.nan) / div, np.where(b_hi > 0, b_hi, np.nan) / div,
+                                color=COLOURS[name], alpha=0.2, lw=0)
+            else:
+                ax.plot(t_mm, e / div, color=COLOURS[name], lw=1.6, label=f"{name} fit{chosen}{cv_text}")
+                ax.fill_between(t_mm, b_lo / div, b_hi / div, color=COLOURS[name], alpha=0.2, lw=0,
+                                label=f"{name} 95 % band")
+        ax.errorbar(spec_t, spec_e / div, yerr=spec_sd / div, fmt="o", ms=4, color=COLOURS["data"], capsize=3,
+                    label="specimen mean ± sd over replicates")
+        ax.set_xlabel("t_inner (mm)")
+        ax.set_xlim(0.0, units.m_to_mm(h))
+        ax.grid(alpha=0.3)
+    ax_lin.set_ylabel("effective Young's modulus E (GPa)")
+    ax_lin.set_title("(a) fig. 16: E against t_inner")
+    ax_lin.axhline(0.0, color="0.4", lw=0.8)
+    ax_lin.legend(fontsize=7, loc="upper left")
+    ax_log.set_yscale("log")
+    ax_log.set_ylabel("effective Young's modulus E (MPa)")
+    ax_log.set_title("(b) log scale; the soft end")
+    e_min = max(min(cal.sandwich.e_out_pa, spec_e.min()) / 1e6 / 3.0, 1e-2)
+    ax_log.set_ylim(e_min, spec_e.max() / 1e6 * 3.0)
+    for i, (name, e_req) in enumerate(sorted((designs or {}).items(), key=lambda kv: kv[1])):
+        ax_log.axhline(e_req / 1e6, color=COLOURS["design"], lw=0.8, ls="--",
+                       label="required E of named designs (eq. 6)" if i == 0 else None)
+        ax_log.annotate(f"{name} {e_req / 1e6:.3g} MPa", (units.m_to_mm(h) * (0.005 + 0.245 * (i % 4)), e_req / 1e6),
+                        ha="left", va="bottom", fontsize=6.5, color=COLOURS["design"])
+    ax_log.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"Laminate calibration from {cal.label}", fontsize=10,
+                 color="tab:red" if cal.generated else "black")
+    fig.tight_layout()
+    return fig
+
+
+def figure_bytes(fig: Figure, fmt: str = "png") -> bytes:
+    """Return the figure rendered in fmt (png, pdf, svg) as bytes."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=DPI)
+    return buf.getvalue()
