@@ -13,6 +13,9 @@ MW_PER_W = 1000.0  # [mW / W]
 UNM_PER_NM = 1e6  # [µN·m / N·m]
 PA_PER_MPA = 1e6  # [Pa / MPa]
 CM2_PER_M2 = 1e4  # [cm^2 / m^2]
+UM_PER_M = 1e6  # [µm / m]
+G_PER_KG = 1000.0  # [g / kg]
+MM3_PER_CM3 = 1000.0  # [mm^3 / cm^3]
 M_PER_CM = 1 / CM_PER_M  # [m / cm], for display multipliers only
 
 
@@ -74,3 +77,23 @@ def m2_to_cm2(x):
 def pa_to_mpa(x):
     """Return a modulus x [Pa] in [MPa]."""
     return x / PA_PER_MPA
+
+
+def um_to_m(x):
+    """Return x [µm] in metres [m]."""
+    return x / UM_PER_M
+
+
+def m_to_um(x):
+    """Return x [m] in micrometres [µm]."""
+    return x * UM_PER_M
+
+
+def kg_to_g(x):
+    """Return a mass x [kg] in grams [g]."""
+    return x * G_PER_KG
+
+
+def mm3_to_cm3(x):
+    """Return a volume x [mm^3] in [cm^3]."""
+    return x / MM3_PER_CM3
