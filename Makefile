@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/fishfab simulate --design best_energy --plot build/best_energy.png
+	$(BIN)/fishfab export --design best_energy
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 --dist loadgroup

@@ -52,7 +52,7 @@ def run(args) -> int:
         length_m, height_m = units.cm_to_m(args.length), units.cm_to_m(args.height)
     if (spring is None) == (args.t_inner is None):
         raise DesignError("give exactly one of --spring NM_PER_RAD (or --design) and --t-inner MM")
-    layer_m = DEFAULT_LAYER_M if args.layer is None else args.layer / 1e6  # µm -> m
+    layer_m = DEFAULT_LAYER_M if args.layer is None else units.um_to_m(args.layer)
     cal = load_calibration(args.calibration)
     if args.t_inner is not None:
         res = fin_stiffness_from_t_inner(units.mm_to_m(args.t_inner), length_m, height_m, cal, layer_m=layer_m,
@@ -74,7 +74,7 @@ def run(args) -> int:
               f"(thickness {units.m_to_mm(res.thickness_m):g} mm)")
         print(f"Young's modulus E  {units.pa_to_mpa(res.youngs_modulus_pa):.6g} MPa")
         print(f"t_inner            {units.m_to_mm(res.t_inner_m):.4f} mm")
-        print(f"t_inner snapped    {units.m_to_mm(res.t_inner_snapped_m):.3f} mm ({res.layer_m * 1e6:g} µm layers)")
+        print(f"t_inner snapped    {units.m_to_mm(res.t_inner_snapped_m):.3f} mm ({units.m_to_um(res.layer_m):g} µm layers)")
         print(f"E snapped          {units.pa_to_mpa(res.youngs_modulus_snapped_pa):.6g} MPa")
         print(f"K_s snapped        {units.nm_to_unm(res.spring_snapped_nm_per_rad):.6g} µN·m/rad "
               f"({100 * res.spring_error_fraction:+.2f} %)")
