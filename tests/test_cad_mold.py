@@ -128,7 +128,7 @@ def test_cast_mass_is_a_small_fish(mold):
 
 def _override(tmp_path, name, edit):
     doc = json.loads(inputs.default_path({"mold.json": inputs.MoldSpec, "body.json": inputs.BodySpec}[name])
-                     .read_text())
+                     .read_text(encoding="utf-8"))
     edit(doc["values"])
     path = tmp_path / name
     path.write_text(json.dumps(doc))
@@ -161,6 +161,6 @@ def test_pod_that_does_not_fit_is_refused(tmp_path):
 
 def test_packaged_defaults_carry_unit_and_basis():
     for cls in (inputs.MountSpec, inputs.BodySpec, inputs.MoldSpec):
-        doc = json.loads(inputs.default_path(cls).read_text())
+        doc = json.loads(inputs.default_path(cls).read_text(encoding="utf-8"))
         for name, entry in doc["values"].items():
             assert entry["unit"] and len(entry["basis"]) > 10, name

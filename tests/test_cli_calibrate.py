@@ -26,7 +26,7 @@ def test_calibrate_sample_prints_table_fits_and_choice_and_writes_both_files(tmp
     assert "E mean MPa" in text and "E sd MPa" in text and "R^2" in text
     assert "line:" in text and "sandwich:" in text and "E_in =" in text and "E_out =" in text
     assert "chosen model: sandwich" in text
-    d = json.loads(out.read_text())
+    d = json.loads(out.read_text(encoding="utf-8"))
     assert d["provenance"]["source_sha256"] == hashlib.sha256(SAMPLE.read_bytes()).hexdigest()
     assert d["provenance"]["generated"] is True
     # the table's values are the file's values
@@ -41,7 +41,7 @@ def test_default_out_is_calibration_json_in_the_working_folder(tmp_path, monkeyp
     csv_path = write_csv(tmp_path / "bench.csv", bench_rows(lambda t: sandwich_truth(t, 2.4e9, 0.8e6)))
     monkeypatch.chdir(tmp_path)
     assert cli.main(["calibrate", str(csv_path)]) == 0
-    assert json.loads((tmp_path / "calibration.json").read_text())["chosen_model"] == "sandwich"
+    assert json.loads((tmp_path / "calibration.json").read_text(encoding="utf-8"))["chosen_model"] == "sandwich"
     assert "GENERATED" not in capsys.readouterr().err
 
 

@@ -55,7 +55,7 @@ def exports(tmp_path_factory):
                     status = main(["export", "--design", name, "--out", str(root / name)])
                 results[name] = [stdout.getvalue(), stderr.getvalue(), status]
             (root / "cli.json").write_text(json.dumps(results))
-        results = json.loads((root / "cli.json").read_text())
+        results = json.loads((root / "cli.json").read_text(encoding="utf-8"))
     return {name: (root / name, *results[name]) for name in NAMED_DESIGNS}
 
 
@@ -132,7 +132,7 @@ def test_stls_share_the_3mf_frame(exports):
 @pytest.mark.slow
 def test_mold_files_watertight_and_step_matches_3mf(exports):
     folder = exports["best_energy"][0]
-    record = json.loads((folder / "design.json").read_text())
+    record = json.loads((folder / "design.json").read_text(encoding="utf-8"))
     halves = {}
     for half in ("top", "bottom"):
         model = read_3mf(folder / f"mold_{half}.3mf", strict=True)
@@ -157,7 +157,7 @@ def test_mold_files_watertight_and_step_matches_3mf(exports):
 @pytest.mark.slow
 def test_design_json_and_preview_read_back(exports):
     folder = exports["hand_chosen"][0]
-    record = json.loads((folder / "design.json").read_text())
+    record = json.loads((folder / "design.json").read_text(encoding="utf-8"))
     d = NAMED_DESIGNS["hand_chosen"]
     res = fin_stiffness(d.spring_nm_per_rad, d.length_m, d.height_m)
     assert record["design"]["design"] == "hand_chosen"
@@ -313,5 +313,5 @@ def test_full_vero_fin_writes_no_tango_stl(tmp_path):
     model = read_3mf(tmp_path / "out" / "fin.3mf")
     assert model.warnings == [] and model.material_names() == [CORE_MATERIAL]
     assert len(model.components) == 1 and model.build_items == [model.components[0]["id"]]
-    assert json.loads((tmp_path / "out" / "design.json").read_text())["files"] == [
+    assert json.loads((tmp_path / "out" / "design.json").read_text(encoding="utf-8"))["files"] == [
         n for n in FILE_NAMES if n != f"fin_{SKIN_MATERIAL}.stl"]

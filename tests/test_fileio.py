@@ -11,7 +11,7 @@ def test_atomic_write_replaces_whole_file_with_normal_permissions(tmp_path):
     target = tmp_path / "a.json"
     target.write_text("old")
     fileio.atomic_write(target, "new")
-    assert target.read_text() == "new"
+    assert target.read_text(encoding="utf-8") == "new"
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(target.stat().st_mode) == 0o666 & ~umask
@@ -39,7 +39,7 @@ def test_staged_directory_moves_all_or_nothing(tmp_path):
         with fileio.staged_directory(out) as stage:
             (stage / "a.txt").write_text("changed")
             raise ValueError("later step failed")
-    assert (out / "a.txt").read_text() == "a"
+    assert (out / "a.txt").read_text(encoding="utf-8") == "a"
     assert sorted(p.name for p in out.iterdir()) == ["a.txt", "b.txt"]
 
 

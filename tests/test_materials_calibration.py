@@ -42,7 +42,7 @@ def test_written_file_is_read_back_independently(tmp_path):
     cal = calibrate(read_bench_csv(csv_path))
     out = write_calibration(cal, tmp_path / "sub" / "cal.json")
     # independent reader: plain json + hashlib, recomputing eq. 7 from the stored slopes
-    d = json.loads(out.read_text())
+    d = json.loads(out.read_text(encoding="utf-8"))
     assert d["schema"] == "fishfab-calibration" and d["chosen_model"] in ("line", "sandwich")
     assert d["provenance"]["source_file"] == str(csv_path)
     assert d["provenance"]["source_sha256"] == hashlib.sha256(csv_path.read_bytes()).hexdigest()
@@ -68,7 +68,7 @@ def test_written_file_is_read_back_independently(tmp_path):
 
 def test_shipped_calibration_equals_a_fresh_calibration_of_the_shipped_sample(tmp_path):
     fresh = calibrate(read_bench_csv(SAMPLE)).to_dict()
-    shipped = json.loads(default_calibration_path().read_text())
+    shipped = json.loads(default_calibration_path().read_text(encoding="utf-8"))
     assert Path(shipped["provenance"]["source_file"]).name == SAMPLE.name
     fresh["provenance"]["source_file"] = shipped["provenance"]["source_file"]
     _same(fresh, shipped)
@@ -87,9 +87,9 @@ def test_sample_copies_are_identical_and_regenerate_byte_for_byte(tmp_path, monk
 
 def test_sample_is_labelled_generated_everywhere():
     assert "generated" in SAMPLE.name
-    first = SAMPLE.read_text().splitlines()[0]
+    first = SAMPLE.read_text(encoding="utf-8").splitlines()[0]
     assert first.startswith("# GENERATED")
-    readme = (REPO / "calibration_data" / "README.md").read_text()
+    readme = (REPO / "calibration_data" / "README.md").read_text(encoding="utf-8")
     assert "GENERATED" in readme and SAMPLE.name in readme
     cal = load_calibration()
     assert cal.generated and "GENERATED" in cal.label and any("GENERATED" in n for n in cal.notes)
@@ -114,7 +114,7 @@ def test_shipped_fit_is_close_to_the_generating_constants():
     (lambda d: d["models"]["line"].pop("slope_pa_per_m"), "malformed calibration"),
 ])
 def test_corrupt_calibration_files_are_clear_errors(tmp_path, mutate, text):
-    d = json.loads(default_calibration_path().read_text())
+    d = json.loads(default_calibration_path().read_text(encoding="utf-8"))
     mutate(d)
     p = tmp_path / "bad.json"
     p.write_text(json.dumps(d))
