@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt  # matplotlib picks a headless backend itself when there is no display
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .. import units  # noqa: E402
-from ..fileio import atomic_path  # noqa: E402
+from .. import units
+from ..fileio import atomic_path
 
 
 def simulation_figure(result):

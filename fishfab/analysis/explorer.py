@@ -1,0 +1,72 @@
+"""The Pareto explorer of notebook 02: front points to choose from, their designs and export commands.
+
+Pure helpers (no widgets, no matplotlib): the notebook wires them to ipywidgets and to the plots.
+Labels and commands are edges: cm/s, mW, cm.
+"""
+
+from __future__ import annotations
+
+import shlex
+
+from .. import units
+from ..designs import GENE_NAMES, Design
+from .picks import PICKS, design_name
+
+
+def front_choices(a) -> list[tuple[str, int]]:
+    """Return (label, row index into a.pareto) of the pooled non-dominated points, slowest first."""
+    po = a.pareto
+    front = po.loc[~po["pooled_dominated"]].sort_values("speed_m_s", kind="stable")
+    out = []
+    for idx, row in front.iterrows():
+        cluster = row.get("cluster")
+        tag = f", {cluster}" if isinstance(cluster, str) else ""
+        out.append((f"{units.m_s_to_cm_s(row['speed_m_s']):.2f} cm/s, {units.w_to_mw(row['power_w']):.1f} mW{tag}",
+                    int(idx)))
+    return out
+
+
+def point_design(a, index: int) -> Design:
+    """Return the Design [SI] of row `index` of a.pareto, named after the run and the row."""
+    row = a.pareto.loc[index]
+    return Design.from_genes(row[list(GENE_NAMES)].to_numpy(float),
+                             name=f"{design_name(a.run, 'point')}-{int(index)}")
+
+
+def matching_picks(a, index: int) -> list[str]:
+    """Return the named picks (max-speed, knee, cluster=...) that select row `index` of a.pareto."""
+    found = []
+    for p in PICKS:
+        row = a.picks.get(p)
+        if row is not None and row.name == index:
+            found.append(p)
+    return found
+
+
+def export_command(a, index: int) -> str:
+    """Return the `fishfab export` command that fabricates row `index` of a.pareto.
+
+    A point that a named pick selects gets `--run RUN --pick P`; any other point its explicit genes
+    (Hz, -, cm, cm, N·m/rad), which select exactly the same fin.
+    """
+    picks = matching_picks(a, index)
+    if picks:
+        return f"fishfab export --run {shlex.quote(str(a.run))} --pick {picks[0]}"
+    d = point_design(a, index)
+    return (f"fishfab export --frequency {d.frequency_hz:.6g} --pwr {d.pwr:.6g} "
+            f"--length {units.m_to_cm(d.length_m):.6g} --height {units.m_to_cm(d.height_m):.6g} "
+            f"--spring {d.spring_nm_per_rad:.6g}")
+
+
+def point_summary(a, index: int) -> dict:
+    """Return row `index` of a.pareto in edge units with its cluster, replicate, generation and export command."""
+    row = a.pareto.loc[index]
+    return {
+        "speed_cm_s": float(units.m_s_to_cm_s(row["speed_m_s"])), "power_mw": float(units.w_to_mw(row["power_w"])),
+        "frequency_hz": float(row["frequency_hz"]), "pwr": float(row["pwr"]),
+        "length_cm": float(units.m_to_cm(row["length_m"])), "height_cm": float(units.m_to_cm(row["height_m"])),
+        "spring_unm_per_rad": float(units.nm_to_unm(row["spring_nm_per_rad"])),
+        "cluster": row.get("cluster") if isinstance(row.get("cluster"), str) else None,
+        "replicate": int(row["replicate"]), "generation": int(row["generation"]),
+        "picks": matching_picks(a, index), "export": export_command(a, index),
+    }

@@ -1,0 +1,90 @@
+"""`fishfab sweep --design NAME --param P [--points N] [--out DIR]`: control / morphology sweeps (figs. 12-13)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ._common import add_design_arguments, design_from_args
+
+PARAM_CHOICES = ("frequency", "pwr", "length", "height", "spring", "control", "morphology", "all")
+
+
+def register(subparsers) -> None:
+    """Add the `sweep` subcommand."""
+    p = subparsers.add_parser(
+        "sweep", help="control or morphology sweeps around one design (figs. 12-13)",
+        description="Sweep one gene over its paper Table 1 range with the other genes fixed at the design's values "
+                    "(spring constant on a log grid), simulating the whole grid in one batch. Writes "
+                    "sweep_<design>_<param>.csv (SI columns plus speed_cm_s, power_mw) and a PNG of speed (cm/s) "
+                    "against the gene. Points breaking length >= 3 x height are simulated and marked infeasible. "
+                    "--param control / morphology / all sweep several genes (figs. 12 / 13 / both). "
+                    "The design is named (--design), explicit genes, or picked from an evolution run (--run, --pick).")
+    add_design_arguments(p)
+    p.add_argument("--run", metavar="RUN_DIR", help="pick the design from this evolution run folder (with --pick)")
+    p.add_argument("--pick", metavar="PICK",
+                   help="max-speed, min-power, knee, cluster=energy, cluster=speed or cluster=local-optimum")
+    p.add_argument("--param", required=True, choices=PARAM_CHOICES, help="gene to sweep")
+    p.add_argument("--points", type=int, default=41, metavar="N", help="grid points per gene (default 41)")
+    p.add_argument("--duration", type=float, default=10.0, metavar="S",
+                   help="simulated seconds per point; speed is averaged over the second half (default 10)")
+    p.add_argument("--out", metavar="DIR", default="build/sweeps", help="output folder (default build/sweeps)")
+    p.set_defaults(func=run)
+
+
+def _design(args):
+    from ..errors import DesignError
+
+    if args.run or args.pick:
+        if not (args.run and args.pick):
+            raise DesignError("--run RUN_DIR and --pick PICK go together")
+        if args.design or any(getattr(args, k) is not None for k in ("frequency", "pwr", "length", "height", "spring")):
+            raise DesignError("give either --run/--pick or --design NAME or explicit genes, not several")
+        from ..analysis import pick_from_run
+
+        return pick_from_run(args.run, args.pick)
+    return design_from_args(args, require_constraint=False)
+
+
+def run(args) -> int:
+    """Run the sweep(s), write CSV and PNG, print a short table."""
+    from .. import units
+    from ..analysis.sweep import CONTROL_PARAMS, MORPHOLOGY_PARAMS, SWEEP_PARAMS, run_sweeps
+    from ..errors import FishfabError
+    from ..fileio import staged_directory
+    from ..plots.analysis import plot_sweeps, save_figure
+
+    if args.points < 2:
+        raise FishfabError(f"--points must be at least 2, got {args.points}")
+    if not args.duration > 0:
+        raise FishfabError(f"--duration must be greater than 0 s, got {args.duration}")
+    design = _design(args)
+    params = {"control": CONTROL_PARAMS, "morphology": MORPHOLOGY_PARAMS, "all": tuple(SWEEP_PARAMS)}.get(
+        args.param, (args.param,))
+    sweeps = run_sweeps(design, params, points=args.points, duration_s=args.duration)
+    stem = f"sweep_{design.label}_{args.param}"
+    out = Path(args.out)
+    with staged_directory(out) as stage:
+        frames = [s.to_frame() for s in sweeps.values()]
+        import pandas as pd
+
+        table = pd.concat(frames, ignore_index=True)
+        table["speed_cm_s"] = units.m_s_to_cm_s(table["speed_m_s"])
+        table["power_mw"] = units.w_to_mw(table["power_w"])
+        table.to_csv(stage / f"{stem}.csv", index=False)
+        save_figure(plot_sweeps({design.label: sweeps}), stage / f"{stem}.png")
+    from ..plots.analysis import SWEEP_AXES
+
+    for p, s in sweeps.items():
+        m = s.summary()
+        label, conv, _ = SWEEP_AXES[p]
+        unit = " " + label[label.find("(") + 1:-1] if "(" in label else ""
+        if m["best_value"] is None:
+            best = "no feasible point"
+        else:
+            best = (f"speed {units.m_s_to_cm_s(m['min_speed_m_s']):.3g} to {units.m_s_to_cm_s(m['max_speed_m_s']):.3g} "
+                    f"cm/s; at the design ({conv(m['design_value']):.4g}{unit}) "
+                    f"{units.m_s_to_cm_s(m['design_speed_m_s']):.3g} cm/s, fastest at {conv(m['best_value']):.4g}{unit}")
+        print(f"{design.label} {p}: {m['points']} points, {best}; {m['infeasible']} infeasible, "
+              f"{m['diverged']} diverged")
+    print(f"wrote {out / (stem + '.csv')} and {out / (stem + '.png')}")
+    return 0
