@@ -36,6 +36,9 @@ from pymoo.core.problem import Problem
 from . import __version__, designs, runs
 from .errors import FishfabError, RunFolderError
 
+#: The fast simulator's largest accepted step [s] (fishfab.dynamics.fast.MAX_DT_S; checked before a run folder is made)
+MAX_DT_S = 1.0e-2
+
 MUTATION_READINGS = ("per-variable", "per-individual")
 SPRING_SCALES = ("linear", "log")
 
@@ -73,8 +76,9 @@ class EvolutionConfig:
              "(SBX makes offspring in pairs)")
         need(isinstance(self.seed, int) and self.seed >= 0, "seed", "must be an integer >= 0")
         need(np.isfinite(self.duration_s) and self.duration_s > 0, "duration_s", "must be a duration > 0 s")
-        need(self.dt_s is None or (np.isfinite(self.dt_s) and 0 < self.dt_s < self.duration_s), "dt_s",
-             "must be None or a time step between 0 and duration_s")
+        need(self.dt_s is None or (np.isfinite(self.dt_s) and 0 < self.dt_s <= min(MAX_DT_S, self.duration_s / 2)),
+             "dt_s", f"must be None or a time step in 0 to {MAX_DT_S:g} s (the simulator's limit) and at most half "
+             "of duration_s")
         for name in ("crossover_prob", "mutation_prob"):
             need(0.0 <= getattr(self, name) <= 1.0, name, "must be a probability in 0 to 1")
         for name in ("crossover_eta", "mutation_eta"):
@@ -176,7 +180,9 @@ class FinProblem(Problem):
     def _evaluate(self, X, out, *args, **kwargs):
         genes = self.decode(X)
         speed, power, diverged = self.simulate(genes)
-        geometric = designs.constraint_violation(genes)
+        # the same tolerance as designs.satisfies_constraint: Table 2's "dominated" fin (L = 3 H exactly, which
+        # is 7e-18 m in floating point) is feasible here as everywhere else
+        geometric = designs.constraint_violation(genes) - designs.CONSTRAINT_TOLERANCE_M
         out["G"] = np.where(diverged, np.maximum(geometric, 0.0) + self.diverged_penalty_m, geometric)[:, None]
         # objectives of diverged designs are never compared (they are infeasible); keep them finite for pymoo
         out["F"] = np.column_stack([-np.where(diverged, 0.0, speed), np.where(diverged, 0.0, power)])

@@ -33,6 +33,21 @@ def _check_writable_parent(path: Path) -> None:
         raise FishfabError(f"output folder {parent} is not writable")
 
 
+def check_output_file(path, suffixes=None, option: str = "output file") -> Path:
+    """Return path after checking, before any work is done, that it can be written.
+
+    The parent folder is created if missing (a clear FishfabError if it cannot be, or is not
+    writable); suffixes, when given, lists the allowed file endings (e.g. (".png",)).
+    """
+    path = Path(path)
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise FishfabError(f"{option} {path} must end in {' or '.join(suffixes)}")
+    if path.is_dir():
+        raise FishfabError(f"{option} {path} is a folder, not a file")
+    _check_writable_parent(path)
+    return path
+
+
 def atomic_write(path, data: bytes | str, encoding: str = "utf-8") -> Path:
     """Write data to path atomically (temporary sibling, fsync, rename); return the path."""
     path = Path(path)

@@ -49,8 +49,8 @@ HISTORY_COLUMNS: dict[str, str] = {
     "individual": "int64",  # row index within that generation's evaluated batch
     **{name: "float64" for name in GENE_NAMES},  # genes [SI]
     "speed_m_s": "float64",  # mean forward speed over the scored window [m/s]; NaN if diverged
-    "power_w": "float64",  # mean electrical power [W]; NaN if diverged
-    "constraint_violation": "float64",  # max(0, 3*height - length) [m] + divergence penalty; 0 when feasible
+    "power_w": "float64",  # mean electrical power P_max * PWR [W] (eq. 5; known even when the run diverged)
+    "constraint_violation": "float64",  # max(0, 3*height - length - 1e-9 m) [m] + divergence penalty; 0 when feasible
     "feasible": "bool",  # constraint_violation == 0 (pymoo's FEAS)
     "diverged": "bool",  # the simulator reported divergence
     "rank": "int64",  # constrained non-dominated rank within the evaluated batch, 0 = first front

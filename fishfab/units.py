@@ -97,3 +97,17 @@ def kg_to_g(x):
 def mm3_to_cm3(x):
     """Return a volume x [mm^3] in [cm^3]."""
     return x / MM3_PER_CM3
+
+
+PA_PER_GPA = 1e9  # [Pa / GPa]
+PA_PER_M_PER_MPA_PER_MM = 1e9  # [(Pa/m) / (MPa/mm)]
+
+
+def pa_to_gpa(x):
+    """Return a modulus x [Pa] in [GPa]."""
+    return x / PA_PER_GPA
+
+
+def pa_per_m_to_mpa_per_mm(x):
+    """Return a modulus gradient x [Pa/m] in [MPa/mm]."""
+    return x / PA_PER_M_PER_MPA_PER_MM

@@ -94,3 +94,75 @@ def test_unknown_plot_format_and_out_equal_to_input(tmp_path, capsys):
     copy.write_bytes(SAMPLE.read_bytes())
     assert cli.main(["calibrate", str(copy), "--out", str(copy)]) == 2
     assert copy.read_bytes() == SAMPLE.read_bytes()
+
+
+def _keep_out(tmp_path):
+    out = tmp_path / "cal.json"
+    out.write_bytes(b'{"keep": "me"}\n')
+    return out, out.read_bytes()
+
+
+def test_plot_under_a_regular_file_leaves_existing_out_byte_identical_and_no_plot(tmp_path, capsys):
+    out, before = _keep_out(tmp_path)
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("a file")
+    png = blocker / "fig.png"
+    assert cli.main(["calibrate", str(SAMPLE), "--out", str(out), "--plot", str(png)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fishfab calibrate: error: ") and str(png) in err and "--plot" in err
+    assert out.read_bytes() == before
+    assert not png.exists() and blocker.read_text() == "a file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json", "not_a_folder"]  # no temporaries
+
+
+def test_out_under_a_regular_file_writes_no_plot(tmp_path, capsys):
+    blocker = tmp_path / "f"
+    blocker.write_text("x")
+    png = tmp_path / "fig.png"
+    assert cli.main(["calibrate", str(SAMPLE), "--out", str(blocker / "sub" / "cal.json"), "--plot", str(png)]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
+
+
+@pytest.mark.parametrize("existing", [True, False])
+def test_failed_second_write_undoes_the_first(tmp_path, capsys, monkeypatch, existing):
+    import fishfab.fileio
+    out, before = _keep_out(tmp_path)
+    if not existing:
+        out.unlink()
+    png = tmp_path / "fig.png"
+    real = fishfab.fileio.atomic_write
+
+    def failing(path, data, *a, **k):
+        if Path(path) == png:
+            raise OSError(28, "No space left on device")
+        return real(path, data, *a, **k)
+
+    monkeypatch.setattr(fishfab.fileio, "atomic_write", failing)
+    assert cli.main(["calibrate", str(SAMPLE), "--out", str(out), "--plot", str(png)]) == 2
+    err = capsys.readouterr().err
+    assert str(png) in err and "No space left on device" in err
+    assert not png.exists()
+    if existing:
+        assert out.read_bytes() == before
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json"]
+    else:
+        assert list(tmp_path.iterdir()) == []
+
+
+def test_plot_under_proc_leaves_nothing_half_written(tmp_path, capsys):
+    out, before = _keep_out(tmp_path)
+    png = Path("/proc/fishfab-no-such-dir/fig.png")
+    assert cli.main(["calibrate", str(SAMPLE), "--out", str(out), "--plot", str(png)]) == 2
+    assert str(png) in capsys.readouterr().err
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json"]
+
+
+@pytest.mark.parametrize("value", ["inf", "-inf", "nan", "0", "-1.2"])
+def test_thickness_must_be_finite_and_positive(tmp_path, capsys, value):
+    out = tmp_path / "c.json"
+    assert cli.main(["calibrate", str(SAMPLE), "--out", str(out), "--thickness", value]) == 2
+    err = capsys.readouterr().err
+    assert "--thickness" in err and "finite number greater than zero" in err
+    assert not out.exists()

@@ -6,7 +6,8 @@ from fishfab import cli
 def test_help_lists_subcommands(capsys):
     assert cli.main(["--help"]) == 0
     out = capsys.readouterr().out
-    assert "fishfab" in out
+    for name in cli.ORDER:
+        assert name in out, f"subcommand {name} missing from --help"
 
 
 def test_no_command_prints_help_and_fails(capsys):

@@ -107,3 +107,14 @@ def test_a_diverging_simulation_is_an_error_not_a_number(capsys, monkeypatch):
     rc, out, err = _run(capsys, "--design", "best_speed", "--json")
     assert rc == 2 and out == ""
     assert "diverged" in err
+
+
+def test_bad_plot_path_is_refused_before_simulating(tmp_path, capsys):
+    from fishfab import cli
+    blocker = tmp_path / "file"
+    blocker.write_text("x", encoding="utf-8")
+    assert cli.main(["simulate", "--design", "best_energy", "--plot", str(tmp_path / "fig.pdf")]) == 2
+    assert ".png" in capsys.readouterr().err
+    assert cli.main(["simulate", "--design", "best_energy", "--plot", str(blocker / "sub" / "fig.png")]) == 2
+    assert "cannot create output folder" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]

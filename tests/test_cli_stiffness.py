@@ -88,3 +88,30 @@ def test_layer_and_calibration_options(tmp_path, capsys):
 def test_bad_arguments(capsys, argv, text):
     assert cli.main(["stiffness", *argv]) == 2
     assert text in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("layer, text", [
+    ("1e-6", "layer thickness 1e-06 µm is below the 1 µm minimum: allowed 1 to 1200 µm (--layer"),
+    ("0.5", "below the 1 µm minimum"),
+    ("2000", "layer thickness 2000 µm exceeds the fin thickness 1.2 mm: allowed 1 to 1200 µm"),
+    ("nan", "not physical"),
+    ("inf", "not physical"),
+])
+def test_layer_out_of_range_exits_2_with_the_allowed_range(capsys, layer, text):
+    assert cli.main(["stiffness", "--design", "best_speed", "--layer", layer]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fishfab stiffness: error:") and text in err
+    assert "Traceback" not in err and "MemoryError" not in err
+
+
+def test_one_micrometre_layer_is_accepted(capsys):
+    res, _ = _json(capsys, ["stiffness", "--design", "best_speed", "--layer", "1", "--json"])
+    assert res["layer_um"] == 1
+
+
+def test_export_layer_below_one_micrometre_exits_2_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["export", "--design", "best_speed", "--layer", "1e-6", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fishfab export: error:") and "below the 1 µm minimum" in err and "--layer" in err
+    assert not out.exists()

@@ -56,6 +56,13 @@ def test_power_is_p_max_times_pwr():
     assert isinstance(electrical_power_w(0.3), float)
 
 
+def test_power_matches_the_papers_sweep_end_points():
+    # independent of the 120 mW figure P_max was derived from: the paper's best-speed PWR sweep spans
+    # "20 to 220 mW" for PWR 0.1 to 0.9 (section 3)
+    assert 1e3 * electrical_power_w(0.1) == pytest.approx(20, abs=5)
+    assert 1e3 * electrical_power_w(0.9) == pytest.approx(220, abs=10)
+
+
 @pytest.mark.parametrize("a,w02", [(5.0, 400.0), (30.0, 400.0), (20.0, 400.0)])  # under-, over-, critically damped
 def test_free_response_matches_numerical_solution(a, w02):
     x0, v0 = 0.3, -2.0

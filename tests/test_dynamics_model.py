@@ -137,9 +137,14 @@ def test_static_tip_deflection_matches_the_cantilever_formula(ks):
 
 def test_joint_spring_mapping_matches_the_beam_under_an_end_moment():
     # k_j = (N-1) K_s: N-1 joints in series rotate the tip by M/K_s = M L / EI, like the continuous beam
-    ks = 1e-3
-    kj = DEFAULT_PARAMETERS.joint_spring_factor * ks
-    assert (N - 1) / kj == pytest.approx(1 / ks)
+    # (checked on the joint springs the kernels actually receive, and for another segment count)
+    from fishfab.dynamics.parameters import I_KJ
+    ks, moment = 1e-3, 2e-5
+    for nseg in (10, 5):
+        params = DEFAULT_PARAMETERS.with_values(n_segments=nseg)
+        kj = derived_parameters(Design(1.0, 0.5, 0.03, 0.01, ks).genes(), params)[0, I_KJ]
+        chain_rotation = (nseg - 1) * moment / kj  # joints 2..N in series
+        assert chain_rotation == pytest.approx(moment / ks, rel=1e-12)
 
 
 def test_nonphysical_design_is_rejected():

@@ -75,7 +75,8 @@ def test_problem_fills_objectives_and_constraint_from_the_simulator():
     out = problem.evaluate(genes, return_as_dictionary=True)
     direct = evaluate_batch(genes, duration_s=1.0)
     assert np.array_equal(out["F"][:, 0], -direct.speed_m_s) and np.array_equal(out["F"][:, 1], direct.power_w)
-    np.testing.assert_allclose(out["G"][:, 0], 3 * genes[:, 3] - genes[:, 2], rtol=0, atol=1e-15)
+    tol = designs.CONSTRAINT_TOLERANCE_M  # the fin constraint's tolerance, as in designs.satisfies_constraint
+    np.testing.assert_allclose(out["G"][:, 0], 3 * genes[:, 3] - genes[:, 2] - tol, rtol=0, atol=1e-15)
     assert out["G"][2, 0] > 0 and np.all(out["G"][:2, 0] <= 0)
 
 
@@ -135,7 +136,7 @@ def test_history_records_every_evaluation(tiny_run):
     genes = df[list(designs.GENE_NAMES)].to_numpy()
     assert np.all(genes >= designs.LOWER_BOUNDS) and np.all(genes <= designs.UPPER_BOUNDS)
     ok = ~df["diverged"].to_numpy()
-    geometric = np.maximum(0.0, 3 * df["height_m"] - df["length_m"]).to_numpy()
+    geometric = np.maximum(0.0, 3 * df["height_m"] - df["length_m"] - designs.CONSTRAINT_TOLERANCE_M).to_numpy()
     np.testing.assert_allclose(df["constraint_violation"].to_numpy()[ok], geometric[ok], rtol=0, atol=1e-15)
     assert (df["feasible"] == (df["constraint_violation"] == 0)).all()
     # the recorded objectives are what the simulator gives for the recorded genes
@@ -209,3 +210,20 @@ def test_stop_and_resume_equals_uninterrupted(tiny_run, tmp_path):
     run_study(out, None, resume=True, progress=False)
     assert runs.load_history(out).equals(runs.load_history(tiny_run))
     assert len(runs.load_manifest(out)["timings"]["sessions"]) == 2
+
+
+def test_config_limits_match_the_simulator():
+    from fishfab.dynamics import fast
+    from fishfab.evolve import MAX_DT_S
+    assert MAX_DT_S == fast.MAX_DT_S
+
+
+def test_table2_dominated_fin_is_feasible_in_the_pymoo_problem():
+    from fishfab.designs import get_design
+    from fishfab.evolve import FinProblem
+    d = get_design("dominated")
+    assert d.satisfies_constraint()
+    problem = FinProblem(duration_s=0.2)
+    out = {}
+    problem._evaluate(problem.encode(d.genes()[None, :]), out)
+    assert out["G"][0, 0] <= 0.0

@@ -1,6 +1,8 @@
 import os
 import stat
 
+from pathlib import Path
+
 import pytest
 
 from fishfab import fileio
@@ -43,16 +45,27 @@ def test_staged_directory_moves_all_or_nothing(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["a.txt", "b.txt"]
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
-def test_unwritable_folder_is_a_clear_error(tmp_path):
+def test_unwritable_folder_is_a_clear_error(tmp_path, monkeypatch):
+    # root (CI) can write anywhere, so the permission answer is simulated for this folder only
     ro = tmp_path / "ro"
     ro.mkdir()
-    ro.chmod(0o500)
-    try:
-        with pytest.raises(FishfabError, match="not writable"):
-            fileio.atomic_write(ro / "x.txt", "x")
-    finally:
-        ro.chmod(0o700)
+    real_access = os.access
+    monkeypatch.setattr(fileio.os, "access", lambda p, mode: False if Path(p) == ro else real_access(p, mode))
+    with pytest.raises(FishfabError, match="not writable"):
+        fileio.atomic_write(ro / "x.txt", "x")
+    with pytest.raises(FishfabError, match="not writable"):
+        with fileio.staged_directory(ro):
+            pass
+    assert list(ro.iterdir()) == []
+
+
+def test_check_output_file_refuses_wrong_suffix_and_folders(tmp_path):
+    with pytest.raises(FishfabError, match=".png"):
+        fileio.check_output_file(tmp_path / "fig.pdf", (".png",), "--plot")
+    with pytest.raises(FishfabError, match="is a folder"):
+        fileio.check_output_file(tmp_path, (), "--out")
+    assert fileio.check_output_file(tmp_path / "new" / "f.png", (".png",)) == tmp_path / "new" / "f.png"
+    assert (tmp_path / "new").is_dir()
 
 
 def test_uncreatable_folder_is_a_clear_error(tmp_path):

@@ -143,6 +143,35 @@ def test_bad_layer_or_thickness(cal):
         fin_stiffness(1e-4, 0.03, 0.01, cal, thickness_m=1.5e-3)
 
 
+@pytest.mark.parametrize("layer_m", [1e-12, 0.5e-6, 0.999e-6])
+def test_layer_below_one_micrometre_raises_design_error_naming_the_range(cal, layer_m):
+    with pytest.raises(DesignError, match=r"layer thickness .* µm is below the 1 µm minimum: allowed 1 to 1200 µm "
+                                          r"\(--layer"):
+        fin_stiffness(1e-4, 0.03, 0.01, cal, layer_m=layer_m)
+    with pytest.raises(DesignError, match="below the 1 µm minimum"):
+        fin_stiffness_from_t_inner(0.6e-3, 0.03, 0.01, cal, layer_m=layer_m)
+    with pytest.raises(DesignError, match="below the 1 µm minimum"):
+        layer_grid(1.2e-3, layer_m)
+
+
+def test_layer_grid_bounds():
+    assert len(layer_grid(1.2e-3, units.um_to_m(1.0))) == 1201  # 1 µm is allowed
+    assert list(layer_grid(1.2e-3, 1.2e-3)) == [0.0, 1.2e-3]
+    for bad in (0.0, -30e-6, float("nan"), float("inf")):
+        with pytest.raises(DesignError, match="layer thickness"):
+            layer_grid(1.2e-3, bad)
+    with pytest.raises(DesignError, match="exceeds the fin thickness 1.2 mm: allowed 1 to 1200 µm"):
+        layer_grid(1.2e-3, 1.3e-3)
+    with pytest.raises(DesignError, match="fin thickness"):
+        layer_grid(float("inf"), 30e-6)
+
+
+def test_export_plan_refuses_a_sub_micrometre_layer():
+    from fishfab.cad.export import plan_export
+    with pytest.raises(DesignError, match="below the 1 µm minimum"):
+        plan_export(NAMED_DESIGNS["best_energy"], layer_m=1e-12, simulate=False)
+
+
 def test_layer_option_changes_the_grid(cal):
     k = spring_from_modulus(cal.model().modulus(0.5e-3), 0.03, 0.01)
     res = fin_stiffness(k, 0.03, 0.01, cal, layer_m=60e-6)

@@ -31,6 +31,8 @@ def run(args) -> int:
     from ..dynamics.bench import run_bench
     from ._common import print_json
 
+    if args.seed < 0:
+        raise DesignError(f"--seed must be a whole number >= 0, got {args.seed}")
     if args.designs < 1:
         raise DesignError(f"--designs must be at least 1, got {args.designs}")
     if not 0 <= args.reference_designs <= args.designs:

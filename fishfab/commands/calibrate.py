@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import os
 import sys
 from pathlib import Path
 
@@ -37,14 +39,75 @@ def _table(cal) -> str:
     return "\n".join(rows)
 
 
-def run(args) -> int:
+def _check_destination(flag: str, path) -> None:
+    """Raise FishfabError naming path unless a file can be written there (checked before writing anything).
+
+    The path must not be a folder; its parent must be a writable folder, or be creatable: the
+    nearest existing ancestor must be a writable folder. Nothing is created here.
+    """
+    from ..errors import FishfabError
+
+    path = Path(path)
+    if path.is_dir():
+        raise FishfabError(f"{flag} {path}: is a folder, not a file")
+    ancestor = path.parent
+    while not ancestor.exists():
+        if ancestor.is_symlink():  # a dangling link can never become a folder we can write into
+            raise FishfabError(f"{flag} {path}: cannot create output folder {path.parent}: {ancestor} is a broken link")
+        if ancestor.parent == ancestor:
+            break
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise FishfabError(f"{flag} {path}: cannot write here, {ancestor} is not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise FishfabError(f"{flag} {path}: cannot write here, folder {ancestor} is not writable")
+
+
+def _write(flag: str, path, data) -> None:
+    """atomic_write data to path; any failure becomes a FishfabError naming the option and path."""
     from ..errors import FishfabError
     from ..fileio import atomic_write
+
+    try:
+        atomic_write(path, data)
+    except FishfabError as exc:
+        raise FishfabError(f"{flag} {path}: {exc}") from exc
+    except OSError as exc:
+        raise FishfabError(f"{flag} {path}: cannot write: {exc.strerror or exc}") from exc
+
+
+def _write_all(outputs) -> None:
+    """Write every (flag, path, data) or none: on a failure, undo the files already written by this call.
+
+    A file that existed before is restored to its previous bytes; one this call created is removed.
+    """
+    done = []  # (path, previous bytes or None)
+    try:
+        for flag, path, data in outputs:
+            p = Path(path)
+            previous = p.read_bytes() if p.is_file() else None
+            _write(flag, p, data)
+            done.append((p, previous))
+    except BaseException:
+        for p, previous in reversed(done):
+            try:
+                if previous is None:
+                    p.unlink(missing_ok=True)
+                else:
+                    _write("restoring", p, previous)
+            except Exception as exc:  # noqa: BLE001 - report, keep undoing the rest
+                print(f"fishfab calibrate: warning: could not undo {p}: {exc}", file=sys.stderr)
+        raise
+
+
+def run(args) -> int:
+    from ..errors import FishfabError
     from ..materials import FIN_THICKNESS_M, calibrate, read_bench_csv
 
     thickness_m = FIN_THICKNESS_M if args.thickness is None else units.mm_to_m(args.thickness)
-    if not thickness_m > 0:
-        raise FishfabError(f"--thickness {args.thickness:g} mm is not physical: it must be greater than zero")
+    if not (math.isfinite(thickness_m) and thickness_m > 0):
+        raise FishfabError(f"--thickness {args.thickness:g} mm is not physical: it must be a finite number "
+                           "greater than zero")
     plot_fmt = None
     if args.plot:
         plot_fmt = Path(args.plot).suffix.lower().lstrip(".")
@@ -52,6 +115,8 @@ def run(args) -> int:
             raise FishfabError(f"--plot {args.plot}: unknown figure format {plot_fmt!r}; use .png, .pdf or .svg")
     if Path(args.out).resolve() == Path(args.csv).resolve():
         raise FishfabError(f"--out {args.out} is the input file; choose another name")
+    if args.plot and Path(args.plot).resolve() in (Path(args.out).resolve(), Path(args.csv).resolve()):
+        raise FishfabError(f"--plot {args.plot} is the same file as --out or the input file; choose another name")
 
     bench = read_bench_csv(args.csv, nominal_thickness_m=thickness_m)
     cal = calibrate(bench, thickness_m=thickness_m)
@@ -78,9 +143,12 @@ def run(args) -> int:
         print(f"  {name:<9} RMS relative error {100 * sc.rms_relative_error:8.3f} %   RMS error "
               f"{units.pa_to_mpa(sc.rms_error_pa):10.4g} MPa   worst {100 * sc.max_relative_error:8.3f} %")
     print(f"chosen model: {cal.chosen_model}")
-    atomic_write(args.out, text)
-    print(f"wrote {args.out}")
+    outputs = [("--out", args.out, text)]
     if figure is not None:
-        atomic_write(args.plot, figure)
-        print(f"wrote {args.plot}")
+        outputs.append(("--plot", args.plot, figure))
+    for flag, path, _ in outputs:  # all-or-nothing: check every destination before writing any
+        _check_destination(flag, path)
+    _write_all(outputs)
+    for _, path, _ in outputs:
+        print(f"wrote {path}")
     return 0

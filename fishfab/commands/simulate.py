@@ -40,6 +40,9 @@ def run(args) -> int:
         raise DesignError(f"--duration must be a positive number of seconds, got {args.duration!r}")
     if args.dt is not None and not (math.isfinite(args.dt) and 0 < args.dt <= min(0.01, args.duration / 2)):
         raise DesignError(f"--dt must lie in 0 to 0.01 s (and at most half of --duration); got {args.dt!r}")
+    if args.plot:
+        from ..fileio import check_output_file
+        check_output_file(args.plot, (".png",), "--plot")  # before the simulation, not after it
     result = simulate(design, duration_s=args.duration, dt_s=args.dt, reference=args.reference,
                       record=bool(args.plot))
     if args.plot:

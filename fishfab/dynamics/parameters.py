@@ -31,9 +31,6 @@ class ModelParameters:
     n_segments: int = _p(10, "-", "P", "rigid fin segments (paper section 2.2)")
     fin_thickness_m: float = _p(1.2e-3, "m", "P", "printed fin thickness (paper fig. 14)")
     fin_density_kg_m3: float = _p(1150.0, "kg/m^3", "E", "photopolymer composite (VeroWhite/TangoBlack ~1.15-1.18)")
-    joint_spring_factor: float = _p(9.0, "-", "D",
-                                    "k_j = (N-1) * K_s: the N-1 joint springs in series have the beam's "
-                                    "compliance L/EI = 1/K_s (paper eq. 6) exactly")
     # --- fluid -----------------------------------------------------------------------------
     water_density_kg_m3: float = _p(1000.0, "kg/m^3", "P", "fresh water tank")
     # --- actuator --------------------------------------------------------------------------
@@ -61,6 +58,12 @@ class ModelParameters:
     centering_stiffness_nm_per_rad: float = _p(3.51e-4, "N·m/rad", "C", "centering magnet spring k_c (calibrated)")
     fin_damping_ratio: float = _p(1.24, "-", "C",
                                   "modal damping ratio of the fin's first clamped mode; c_j = (2 zeta/omega_1) k_j")
+
+    @property
+    def joint_spring_factor(self) -> float:
+        """k_j / K_s [-] = N - 1: the N-1 joint springs in series have the beam's compliance
+        L/EI = 1/K_s (paper eq. 6) exactly (docs/model.md, section 5). Derived, never set."""
+        return float(self.n_segments - 1)
 
     def describe(self) -> list[dict]:
         """Return one dict per parameter: name, value, unit, source tag, note (for docs and reports)."""

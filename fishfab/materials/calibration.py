@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
-from .. import __version__
+from .. import __version__, units
 from ..errors import CalibrationDataError
 from ..fileio import atomic_write
 from .benchdata import BenchData, summarise_specimens
@@ -142,8 +142,8 @@ def calibrate(bench: BenchData, thickness_m: float = FIN_THICKNESS_M) -> Calibra
         notes.append("The source bench file is GENERATED sample data (calibration_data/make_sample.py), "
                      "not measurements: replace it with your own bench tests before printing fins.")
     lo, hi = min(t), max(t)
-    notes.append(f"Moduli outside the measured {min(e) / 1e6:.4g}-{max(e) / 1e6:.4g} MPa (t_inner {lo * 1e3:g}-"
-                 f"{hi * 1e3:g} mm) are extrapolated.")
+    notes.append(f"Moduli outside the measured {units.pa_to_mpa(min(e)):.4g}-{units.pa_to_mpa(max(e)):.4g} MPa (t_inner "
+                 f"{units.m_to_mm(lo):g}-{units.m_to_mm(hi):g} mm) are extrapolated.")
     return Calibration(specimens, line, sandwich, scores, method, chosen, float(thickness_m), bench.path,
                        bench.sha256, bench.comments, bench.looks_generated, notes=tuple(notes))
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import units
 from ..errors import CalibrationDataError
 
 
@@ -98,7 +99,7 @@ def fit_replicate(displacement_m, load_n, length_m, width_m, thickness_m, replic
         raise CalibrationDataError(f"{where}, column 'displacement_mm': every displacement is zero, no slope can be fitted")
     if np.ptp(w) == 0.0:
         raise CalibrationDataError(f"{where}, column 'displacement_mm': every displacement is the same "
-                                   f"({w[0] * 1e3:g} mm), no slope can be fitted")
+                                   f"({units.m_to_mm(w[0]):g} mm), no slope can be fitted")
     fit = stats.linregress(w, p)
     slope = float(fit.slope)
     if not slope > 0.0:

@@ -17,6 +17,10 @@ FIN_THICKNESS_M = 1.2e-3
 #: multi-material printing (FABRICATION.md; recalled, check your printer and use --layer otherwise).
 DEFAULT_LAYER_M = 30e-6
 
+#: Smallest printer layer [m] fishfab accepts (1 µm, far below any real printer's layer): the layer
+#: grid has h / layer points, so a vanishing layer would try to allocate an enormous grid.
+MIN_LAYER_M = 1e-6
+
 #: Tolerance [-] on how far a specimen's measured thickness may stray from the nominal laminate
 #: thickness before `calibrate` refuses it (the sandwich model assumes one h for every specimen).
 SPECIMEN_THICKNESS_TOLERANCE = 0.10

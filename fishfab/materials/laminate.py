@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import units
 from ..errors import CalibrationDataError
 
 MODEL_NAMES = ("line", "sandwich")
@@ -69,8 +70,8 @@ class LineModel:
     def describe(self) -> str:
         """Return 'E = a + b t' with 1-sd uncertainties in MPa and MPa/mm."""
         sa, sb = (math.sqrt(max(self.covariance[i][i], 0.0)) for i in range(2))
-        return (f"line:     E = {self.intercept_pa / 1e6:.4g} ± {sa / 1e6:.2g} MPa + "
-                f"{self.slope_pa_per_m / 1e9:.5g} ± {sb / 1e9:.2g} MPa/mm × t_inner")
+        return (f"line:     E = {units.pa_to_mpa(self.intercept_pa):.4g} ± {units.pa_to_mpa(sa):.2g} MPa + "
+                f"{units.pa_per_m_to_mpa_per_mm(self.slope_pa_per_m):.5g} ± {units.pa_per_m_to_mpa_per_mm(sb):.2g} MPa/mm × t_inner")
 
     def to_dict(self) -> dict:
         """Return the JSON-ready parameters (SI)."""
@@ -139,9 +140,9 @@ class SandwichModel:
 
     def describe(self) -> str:
         """Return the fitted E_in and E_out with 1-sd uncertainties, in GPa and MPa."""
-        return (f"sandwich: E = E_out + (E_in - E_out) (t_inner / {self.thickness_m * 1e3:g} mm)^3, "
-                f"E_in = {self.e_in_pa / 1e9:.4g} ± {self.e_in_sd_pa / 1e9:.2g} GPa, "
-                f"E_out = {self.e_out_pa / 1e6:.3g} ± {self.e_out_sd_pa / 1e6:.2g} MPa")
+        return (f"sandwich: E = E_out + (E_in - E_out) (t_inner / {units.m_to_mm(self.thickness_m):g} mm)^3, "
+                f"E_in = {units.pa_to_gpa(self.e_in_pa):.4g} ± {units.pa_to_gpa(self.e_in_sd_pa):.2g} GPa, "
+                f"E_out = {units.pa_to_mpa(self.e_out_pa):.3g} ± {units.pa_to_mpa(self.e_out_sd_pa):.2g} MPa")
 
     def to_dict(self) -> dict:
         """Return the JSON-ready parameters (SI)."""
@@ -202,7 +203,7 @@ def fit_line(t_inner_m, youngs_modulus_pa, needed: int = 3) -> LineModel:
     model = LineModel(float(res.params[0]), float(res.params[1]), _as_tuple(cov), int(res.df_resid))
     if not model.slope_pa_per_m > 0.0:
         raise CalibrationDataError(f"the best-fit line of E against t_inner has slope "
-                                   f"{model.slope_pa_per_m / 1e9:.4g} MPa/mm; a stiffer core must give a "
+                                   f"{units.pa_per_m_to_mpa_per_mm(model.slope_pa_per_m):.4g} MPa/mm; a stiffer core must give a "
                                    "stiffer laminate, so the data cannot be inverted")
     return model
 
@@ -243,8 +244,8 @@ def fit_sandwich(t_inner_m, youngs_modulus_pa, thickness_m, sigma_pa=None, neede
     model = SandwichModel(float(res.params[0]), float(res.params[1]), float(thickness_m), _as_tuple(cov),
                           int(res.df_resid))
     if not model.e_in_pa > model.e_out_pa:
-        raise CalibrationDataError(f"the sandwich fit gives E_in {model.e_in_pa / 1e6:.4g} MPa <= E_out "
-                                   f"{model.e_out_pa / 1e6:.4g} MPa; the core must be stiffer than the skins")
+        raise CalibrationDataError(f"the sandwich fit gives E_in {units.pa_to_mpa(model.e_in_pa):.4g} MPa <= E_out "
+                                   f"{units.pa_to_mpa(model.e_out_pa):.4g} MPa; the core must be stiffer than the skins")
     return model
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from .. import units
 from ..errors import DesignError, StiffnessError
 from .calibration import Calibration, load_calibration
-from .constants import CALIBRATION_THICKNESS_TOLERANCE, DEFAULT_LAYER_M, FIN_THICKNESS_M
+from .constants import CALIBRATION_THICKNESS_TOLERANCE, DEFAULT_LAYER_M, FIN_THICKNESS_M, MIN_LAYER_M
 
 STATUSES = ("inside", "extrapolated", "impossible")
 
@@ -42,8 +42,26 @@ def modulus_from_spring(spring_nm_per_rad, length_m, height_m, thickness_m=FIN_T
     return 12.0 * spring_nm_per_rad * length_m / (height_m * thickness_m ** 3)
 
 
+def _check_layer(layer_m, thickness_m):
+    """Return layer_m [m] as a float; raise DesignError unless 1 µm <= layer <= the fin thickness h (finite)."""
+    layer_m = _positive("layer thickness", layer_m, lambda v: f"{units.m_to_um(v):g} µm")
+    allowed = f"allowed {units.m_to_um(MIN_LAYER_M):g} to {units.m_to_um(thickness_m):g} µm (--layer, in µm)"
+    if layer_m < MIN_LAYER_M * (1 - 1e-12):
+        raise DesignError(f"layer thickness {units.m_to_um(layer_m):g} µm is below the "
+                          f"{units.m_to_um(MIN_LAYER_M):g} µm minimum: {allowed}")
+    if layer_m > thickness_m:
+        raise DesignError(f"layer thickness {units.m_to_um(layer_m):g} µm exceeds the fin thickness "
+                          f"{units.m_to_mm(thickness_m):g} mm: {allowed}")
+    return layer_m
+
+
 def layer_grid(thickness_m=FIN_THICKNESS_M, layer_m=DEFAULT_LAYER_M) -> np.ndarray:
-    """Return the printable t_inner values [m]: 0, layer, 2 layer, ... up to and including h."""
+    """Return the printable t_inner values [m]: 0, layer, 2 layer, ... up to and including h.
+
+    Raises DesignError unless h is finite and > 0 and 1 µm <= layer <= h.
+    """
+    thickness_m = _positive("fin thickness", thickness_m, lambda v: f"{units.m_to_mm(v):g} mm")
+    layer_m = _check_layer(layer_m, thickness_m)
     n = int(math.floor(thickness_m / layer_m * (1 + 1e-9)))
     grid = np.arange(n + 1) * layer_m
     grid = grid[grid < thickness_m * (1 - 1e-9)]
@@ -104,7 +122,7 @@ class StiffnessResult:
             "length_cm": units.m_to_cm(self.length_m),
             "height_cm": units.m_to_cm(self.height_m),
             "thickness_mm": units.m_to_mm(self.thickness_m),
-            "layer_um": round(self.layer_m * 1e6, 9),
+            "layer_um": round(units.m_to_um(self.layer_m), 9),
             "calibration": {"path": cal.path, "path_sha256": cal.path_sha256, "source_file": cal.source_file,
                             "source_sha256": cal.source_sha256, "generated": cal.generated,
                             "chosen_model": cal.chosen_model},
@@ -125,9 +143,7 @@ def _setup(length_m, height_m, calibration, thickness_m, layer_m, model):
     length_m = _positive("fin length", length_m, lambda v: f"{units.m_to_cm(v):g} cm")
     height_m = _positive("fin height", height_m, lambda v: f"{units.m_to_cm(v):g} cm")
     thickness_m = _positive("fin thickness", thickness_m, lambda v: f"{units.m_to_mm(v):g} mm")
-    layer_m = _positive("layer thickness", layer_m, lambda v: f"{v * 1e6:g} µm")
-    if layer_m > thickness_m:
-        raise DesignError(f"layer thickness {layer_m * 1e6:g} µm exceeds the fin thickness {units.m_to_mm(thickness_m):g} mm")
+    layer_m = _check_layer(layer_m, thickness_m)
     cal = calibration if isinstance(calibration, Calibration) else load_calibration(calibration)
     if abs(thickness_m - cal.thickness_m) > CALIBRATION_THICKNESS_TOLERANCE * cal.thickness_m:
         raise DesignError(f"fin thickness {units.m_to_mm(thickness_m):g} mm differs from the calibration's laminate "
@@ -176,7 +192,7 @@ def fin_stiffness(spring_nm_per_rad, length_m, height_m, calibration=None, thick
     asked = (f"K_s {_fmt_spring(spring)} for a fin {units.m_to_cm(length_m):g} cm long and "
              f"{units.m_to_cm(height_m):g} cm high needs E = {units.pa_to_mpa(e_req):.4g} MPa (eq. 6, h = "
              f"{units.m_to_mm(thickness_m):g} mm)")
-    got = (f"t_inner {units.m_to_mm(t_snap):.3f} mm on the {layer_m * 1e6:g} µm layer grid gives "
+    got = (f"t_inner {units.m_to_mm(t_snap):.3f} mm on the {units.m_to_um(layer_m):g} µm layer grid gives "
            f"E = {units.pa_to_mpa(e_snap):.4g} MPa, K_s = {_fmt_spring(k_snap)} "
            f"({100 * (k_snap / spring - 1):+.1f} %)")
     if t_raw < 0.0 or t_raw > thickness_m:
@@ -232,7 +248,7 @@ def fin_stiffness_from_t_inner(t_inner_m, length_m, height_m, calibration=None, 
     message = (f"t_inner {units.m_to_mm(t):g} mm -> E = {units.pa_to_mpa(e):.4g} MPa by the {fit.name} fit"
                f"{'' if status == 'inside' else f' (EXTRAPOLATED: measured t_inner {units.m_to_mm(lo):g}-{units.m_to_mm(hi):g} mm)'}"
                f" -> K_s = {_fmt_spring(spring)} for a fin {units.m_to_cm(length_m):g} cm long and "
-               f"{units.m_to_cm(height_m):g} cm high; on the {layer_m * 1e6:g} µm grid t_inner "
+               f"{units.m_to_cm(height_m):g} cm high; on the {units.m_to_um(layer_m):g} µm grid t_inner "
                f"{units.m_to_mm(t_snap):.3f} mm gives K_s = {_fmt_spring(k_snap)}")
     return StiffnessResult(spring, e, t, t_snap, k_snap, e_snap, status, message, k_snap, cal, fit.name,
                            length_m, height_m, thickness_m, layer_m)

@@ -37,7 +37,7 @@ def calibration_figure(calibration, designs=None, n_points: int = 241) -> Figure
     fig = Figure(figsize=(11.0, 4.6), dpi=DPI)
     ax_lin, ax_log = fig.subplots(1, 2)
     for ax, scale in ((ax_lin, "linear"), (ax_log, "log")):
-        div = 1e9 if scale == "linear" else 1e6
+        conv = units.pa_to_gpa if scale == "linear" else units.pa_to_mpa
         ax.axvspan(lo, hi, color="0.92", zorder=0, label="measured t_inner range")
         for name, model in (("line", cal.line), ("sandwich", cal.sandwich)):
             e = np.asarray(model.modulus(t))
@@ -47,15 +47,15 @@ def calibration_figure(calibration, designs=None, n_points: int = 241) -> Figure
             cv_text = f", CV rms rel. err. {100 * cv.rms_relative_error:.3g} %" if cv else ""
             if scale == "log":
                 keep = e > 0
-                ax.plot(t_mm[keep], e[keep] / div, color=COLOURS[name], lw=1.6,
+                ax.plot(t_mm[keep], conv(e[keep]), color=COLOURS[name], lw=1.6,
                         label=f"{name} fit{chosen}{cv_text}")
-                ax.fill_between(t_mm, np.where(b_lo > 0, b_lo, np.nan) / div, np.where(b_hi > 0, b_hi, np.nan) / div,
+                ax.fill_between(t_mm, conv(np.where(b_lo > 0, b_lo, np.nan)), conv(np.where(b_hi > 0, b_hi, np.nan)),
                                 color=COLOURS[name], alpha=0.2, lw=0)
             else:
-                ax.plot(t_mm, e / div, color=COLOURS[name], lw=1.6, label=f"{name} fit{chosen}{cv_text}")
-                ax.fill_between(t_mm, b_lo / div, b_hi / div, color=COLOURS[name], alpha=0.2, lw=0,
+                ax.plot(t_mm, conv(e), color=COLOURS[name], lw=1.6, label=f"{name} fit{chosen}{cv_text}")
+                ax.fill_between(t_mm, conv(b_lo), conv(b_hi), color=COLOURS[name], alpha=0.2, lw=0,
                                 label=f"{name} 95 % band")
-        ax.errorbar(spec_t, spec_e / div, yerr=spec_sd / div, fmt="o", ms=4, color=COLOURS["data"], capsize=3,
+        ax.errorbar(spec_t, conv(spec_e), yerr=conv(spec_sd), fmt="o", ms=4, color=COLOURS["data"], capsize=3,
                     label="specimen mean ± sd over replicates")
         ax.set_xlabel("t_inner (mm)")
         ax.set_xlim(0.0, units.m_to_mm(h))
@@ -67,12 +67,12 @@ def calibration_figure(calibration, designs=None, n_points: int = 241) -> Figure
     ax_log.set_yscale("log")
     ax_log.set_ylabel("effective Young's modulus E (MPa)")
     ax_log.set_title("(b) log scale; the soft end")
-    e_min = max(min(cal.sandwich.e_out_pa, spec_e.min()) / 1e6 / 3.0, 1e-2)
-    ax_log.set_ylim(e_min, spec_e.max() / 1e6 * 3.0)
+    e_min = max(units.pa_to_mpa(min(cal.sandwich.e_out_pa, spec_e.min())) / 3.0, 1e-2)
+    ax_log.set_ylim(e_min, units.pa_to_mpa(spec_e.max()) * 3.0)
     for i, (name, e_req) in enumerate(sorted((designs or {}).items(), key=lambda kv: kv[1])):
-        ax_log.axhline(e_req / 1e6, color=COLOURS["design"], lw=0.8, ls="--",
+        ax_log.axhline(units.pa_to_mpa(e_req), color=COLOURS["design"], lw=0.8, ls="--",
                        label="required E of named designs (eq. 6)" if i == 0 else None)
-        ax_log.annotate(f"{name} {e_req / 1e6:.3g} MPa", (units.m_to_mm(h) * (0.005 + 0.245 * (i % 4)), e_req / 1e6),
+        ax_log.annotate(f"{name} {units.pa_to_mpa(e_req):.3g} MPa", (units.m_to_mm(h) * (0.005 + 0.245 * (i % 4)), units.pa_to_mpa(e_req)),
                         ha="left", va="bottom", fontsize=6.5, color=COLOURS["design"])
     ax_log.legend(fontsize=7, loc="upper left")
     fig.suptitle(f"Laminate calibration from {cal.label}", fontsize=10,

@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt  # matplotlib picks a headless backend itself wh
 import numpy as np
 
 from .. import units
-from ..fileio import atomic_path
+from ..fileio import atomic_path, check_output_file
 
 
 def simulation_figure(result):
@@ -65,8 +65,7 @@ def simulation_figure(result):
 
 def plot_simulation(result, path) -> Path:
     """Write simulation_figure(result) to path (PNG) atomically; return the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = check_output_file(path, (".png",), "--plot")
     fig = simulation_figure(result)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
