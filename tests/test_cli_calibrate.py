@@ -109,7 +109,7 @@ def test_plot_under_a_regular_file_leaves_existing_out_byte_identical_and_no_plo
     png = blocker / "fig.png"
     assert cli.main(["calibrate", str(SAMPLE), "--out", str(out), "--plot", str(png)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("fishfab calibrate: error: ") and str(png) in err and "--plot" in err
+    assert "fishfab calibrate: error: --plot" in err and str(png) in err and "Traceback" not in err
     assert out.read_bytes() == before
     assert not png.exists() and blocker.read_text() == "a file"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json", "not_a_folder"]  # no temporaries
@@ -162,7 +162,7 @@ def test_plot_under_proc_leaves_nothing_half_written(tmp_path, capsys):
 @pytest.mark.parametrize("value", ["inf", "-inf", "nan", "0", "-1.2"])
 def test_thickness_must_be_finite_and_positive(tmp_path, capsys, value):
     out = tmp_path / "c.json"
-    assert cli.main(["calibrate", str(SAMPLE), "--out", str(out), "--thickness", value]) == 2
+    assert cli.main(["calibrate", str(SAMPLE), "--out", str(out), f"--thickness={value}"]) == 2
     err = capsys.readouterr().err
     assert "--thickness" in err and "finite number greater than zero" in err
     assert not out.exists()
