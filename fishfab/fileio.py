@@ -23,14 +23,18 @@ def _default_mode() -> int:
     return 0o666 & ~umask
 
 
-def _check_writable_parent(path: Path) -> None:
-    parent = path.parent
+def _ensure_writable_folder(folder: Path) -> None:
+    """Create folder if missing; raise FishfabError when it cannot be created or written."""
     try:
-        parent.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise FishfabError(f"cannot create output folder {parent}: {exc.strerror or exc}") from exc
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise FishfabError(f"output folder {parent} is not writable")
+        raise FishfabError(f"cannot create output folder {folder}: {exc.strerror or exc}") from exc
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise FishfabError(f"output folder {folder} is not writable")
+
+
+def _check_writable_parent(path: Path) -> None:
+    _ensure_writable_folder(path.parent)
 
 
 def check_output_file(path, suffixes=None, option: str = "output file") -> Path:
@@ -93,12 +97,7 @@ def staged_directory(out_dir):
     alone; files it does write are replaced one by one with os.replace (atomic per file).
     """
     out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise FishfabError(f"cannot create output folder {out_dir}: {exc.strerror or exc}") from exc
-    if not os.access(out_dir, os.W_OK | os.X_OK):
-        raise FishfabError(f"output folder {out_dir} is not writable")
+    _ensure_writable_folder(out_dir)
     stage = Path(tempfile.mkdtemp(prefix=".fishfab-stage-", dir=out_dir))
     try:
         yield stage

@@ -147,6 +147,33 @@ def body_terms(q, v, p, M, F, need_M=True):
     F[2] -= p[I_KD] * r * abs(r)
 
 
+@njit(cache=True, inline="always")
+def segment_forces(s, mx, my, w, VP, AB, madd, cdf, d, d2):
+    """Return (f_n [N], moment about the segment root [N·m], f_m [N], A_n [m/s²]) of segment s at q̈ = 0.
+
+    Lighthill's reactive force (paper eq. 2) without its acceleration terms (those are in the mass
+    matrix): f = -m[(A_n - χ̇ V_m) n̂ - (V_n + σχ̇) χ̇ m̂] integrated over the segment, plus the
+    resistive crossflow drag -½ρ C_Dfin d |v_n| v_n by 2-point Gauss quadrature (cdf = ½ρ C_Dfin d
+    [kg/m²]). (mx, my) is the segment tangent, w = χ̇ [rad/s], d = Δ [m], d2 = Δ²/2 [m²].
+    """
+    nx = -my
+    ny = mx
+    vn = VP[s, 0] * nx + VP[s, 1] * ny
+    vm = VP[s, 0] * mx + VP[s, 1] * my
+    an = AB[s, 0] * nx + AB[s, 1] * ny
+    fn = -madd * (an - w * vm) * d
+    mn = -madd * (an - w * vm) * d2
+    fm = madd * w * (vn * d + w * d2)
+    if cdf > 0.0:
+        u1 = vn + GAUSS_LO * d * w
+        u2 = vn + GAUSS_HI * d * w
+        f1 = -cdf * abs(u1) * u1 * 0.5 * d
+        f2 = -cdf * abs(u2) * u2 * 0.5 * d
+        fn += f1 + f2
+        mn += f1 * GAUSS_LO * d + f2 * GAUSS_HI * d
+    return fn, mn, fm, an
+
+
 @njit(cache=True)
 def assemble(q, v, p, M, F, P, VP, AB, chi, chid, gx, gy, e):
     """Fill the mass matrix M (n, n) [kg, kg·m, kg·m²] and the nonlinear generalized forces F (n,)
@@ -173,21 +200,7 @@ def assemble(q, v, p, M, F, P, VP, AB, chi, chid, gx, gy, e):
         nx = -my
         ny = mx
         w = chid[s]
-        vn = VP[s, 0] * nx + VP[s, 1] * ny
-        vm = VP[s, 0] * mx + VP[s, 1] * my
-        an = AB[s, 0] * nx + AB[s, 1] * ny
-        # Lighthill, q̈-free part: f = -m[(A_n - χ̇ V_m) n̂ - (V_n + σχ̇) χ̇ m̂]
-        fn = -madd * (an - w * vm) * d
-        mn = -madd * (an - w * vm) * d2
-        fm = madd * w * (vn * d + w * d2)
-        # resistive crossflow drag -½ρ C_Dfin d |v_n| v_n, 2-point Gauss over the segment
-        if cdf > 0.0:
-            u1 = vn + GAUSS_LO * d * w
-            u2 = vn + GAUSS_HI * d * w
-            f1 = -cdf * abs(u1) * u1 * 0.5 * d
-            f2 = -cdf * abs(u2) * u2 * 0.5 * d
-            fn += f1 + f2
-            mn += f1 * GAUSS_LO * d + f2 * GAUSS_HI * d
+        fn, mn, fm, an = segment_forces(s, mx, my, w, VP, AB, madd, cdf, d, d2)
         nk = 4 + s
         for k in range(nk):
             ak = gx[k] * nx + gy[k] * ny
@@ -265,19 +278,7 @@ def assemble_fast(q, v, p, M, F, P, VP, AB, chi, chid, S, need_M=True):
         nx = -my
         ny = mx
         w = chid[s]
-        vn = VP[s, 0] * nx + VP[s, 1] * ny
-        vm = VP[s, 0] * mx + VP[s, 1] * my
-        an = AB[s, 0] * nx + AB[s, 1] * ny
-        fn = -madd * (an - w * vm) * d
-        mn = -madd * (an - w * vm) * d2
-        fm = madd * w * (vn * d + w * d2)
-        if cdf > 0.0:
-            u1 = vn + GAUSS_LO * d * w
-            u2 = vn + GAUSS_HI * d * w
-            f1 = -cdf * abs(u1) * u1 * 0.5 * d
-            f2 = -cdf * abs(u2) * u2 * 0.5 * d
-            fn += f1 + f2
-            mn += f1 * GAUSS_LO * d + f2 * GAUSS_HI * d
+        fn, mn, fm, an = segment_forces(s, mx, my, w, VP, AB, madd, cdf, d, d2)
         px = P[s, 0]
         py = P[s, 1]
         # generalized force of angle k: G·(P - O_k) + c ; of translations: T
