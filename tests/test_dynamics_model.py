@@ -23,7 +23,7 @@ def _row(design=None):
 def _assemble_both(q, v, p):
     M1, F1 = np.zeros((NDOF, NDOF)), np.zeros(NDOF)
     M2, F2 = np.zeros((NDOF, NDOF)), np.zeros(NDOF)
-    sc = model._scratch(N)
+    sc = model.chain_scratch(N)
     model.assemble(q, v, p, M1, F1, *sc)
     model.assemble_fast(q, v, p, M2, F2, *sc[:5], np.zeros((N + 1, model._NS)))
     return M1, F1, M2, F2
@@ -44,7 +44,7 @@ def test_fast_assembly_equals_direct_assembly():
 
 def _kinetic_energy_by_quadrature(q, v, p):
     """½∫(μ_s|v|² + m (v·n)²) dσ over the fin + body (Kirchhoff, with added masses) + magnet."""
-    P, VP, AB, chi, chid, *_ = model._scratch(N)
+    P, VP, AB, chi, chid, *_ = model.chain_scratch(N)
     model.kinematics(q, v, p, P, VP, AB, chi, chid)
     d = p[2] / N
     sig = np.linspace(0, d, 2001)

@@ -447,12 +447,14 @@ def kinetic_energy_j(q, v, p_row) -> float:
     n = nseg + 3
     M = np.zeros((n, n))
     F = np.zeros(n)
-    s = _scratch(nseg)
+    s = chain_scratch(nseg)
     assemble(np.asarray(q, float), np.asarray(v, float), p_row, M, F, *s)
     return 0.5 * float(v @ M @ v)
 
 
-def _scratch(nseg: int):
+@njit(cache=True)
+def chain_scratch(nseg):
+    """Return zeroed work arrays (P, VP, AB, chi, chid, gx, gy, e) of assemble() for an nseg-segment fin."""
     n = nseg + 3
     return (np.zeros((nseg + 1, 2)), np.zeros((nseg + 1, 2)), np.zeros((nseg + 1, 2)), np.zeros((nseg, 3)),
             np.zeros(nseg), np.zeros(n), np.zeros(n), np.zeros(n))
@@ -461,7 +463,7 @@ def _scratch(nseg: int):
 def joint_positions(q, p_row) -> np.ndarray:
     """Return the fin joint points P_0 … P_N (N+1, 2) [m] in the world frame, root to tip."""
     nseg = int(p_row[I_NSEG])
-    P, VP, AB, chi, chid, *_ = _scratch(nseg)
+    P, VP, AB, chi, chid, *_ = chain_scratch(nseg)
     q = np.asarray(q, float)
     kinematics(q, np.zeros_like(q), p_row, P, VP, AB, chi, chid)
     return P

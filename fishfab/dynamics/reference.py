@@ -18,7 +18,7 @@ from numba import njit
 from scipy.integrate import solve_ivp
 
 from .actuator import actuator_advance, actuator_impact, actuator_phase_state, pulse
-from .model import accelerations, apply_clamps, assemble, prescribe_actuator
+from .model import accelerations, apply_clamps, assemble, chain_scratch, prescribe_actuator
 from .parameters import (I_CA, I_CLAMP_ACT, I_FREQ, I_IEFF, I_KC, I_NSEG, I_PWR, I_SIGN, I_TAU,
                          I_THMAX)
 
@@ -52,14 +52,7 @@ def _rhs(t, y, p, phase):
     acc = np.empty(n)
     M = np.empty((n, n))
     F = np.empty(n)
-    P = np.empty((nseg + 1, 2))
-    VP = np.empty((nseg + 1, 2))
-    AB = np.empty((nseg + 1, 2))
-    chi = np.empty((nseg, 3))
-    chid = np.empty(nseg)
-    gx = np.empty(n)
-    gy = np.empty(n)
-    e = np.empty(n)
+    P, VP, AB, chi, chid, gx, gy, e = chain_scratch(nseg)
     K = np.empty(n)
     C = np.empty(n)
     accelerations(q, v, p, al, M, F, P, VP, AB, chi, chid, gx, gy, e, K, C, acc)
@@ -91,14 +84,7 @@ def _impact_jump(y, p, dv3):
     v = y[n:].copy()
     M = np.empty((n, n))
     F = np.empty(n)
-    P = np.empty((nseg + 1, 2))
-    VP = np.empty((nseg + 1, 2))
-    AB = np.empty((nseg + 1, 2))
-    chi = np.empty((nseg, 3))
-    chid = np.empty(nseg)
-    gx = np.empty(n)
-    gy = np.empty(n)
-    e = np.empty(n)
+    P, VP, AB, chi, chid, gx, gy, e = chain_scratch(nseg)
     assemble(q, v, p, M, F, P, VP, AB, chi, chid, gx, gy, e)
     apply_clamps(p, M, F)
     rhs = np.zeros(n)
