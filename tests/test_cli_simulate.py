@@ -118,3 +118,17 @@ def test_bad_plot_path_is_refused_before_simulating(tmp_path, capsys):
     assert cli.main(["simulate", "--design", "best_energy", "--plot", str(blocker / "sub" / "fig.png")]) == 2
     assert "cannot create output folder" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_tank_calibration_option_uses_the_tank_coefficients(capsys):
+    from fishfab.dynamics.parameters import TANK_PARAMETERS
+    rc, out, err = _run(capsys, "--design", "dominated", "--calibration", "tank", "--json", "--duration", "2")
+    assert rc == 0, err
+    obj = json.loads(out)
+    assert obj["calibration"] == "tank"
+    tank = simulate(get_design("dominated"), duration_s=2.0, params=TANK_PARAMETERS).speed_m_s
+    paper = simulate(get_design("dominated"), duration_s=2.0).speed_m_s
+    assert obj["speed_cm_s"] == pytest.approx(100 * tank, rel=1e-12)
+    assert abs(tank / paper - 1) > 0.05  # the two calibrations really differ
+    rc, _out, err = _run(capsys, "--design", "dominated", "--calibration", "lab")
+    assert rc == 2 and "paper" in err and "tank" in err

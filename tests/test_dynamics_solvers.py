@@ -96,6 +96,29 @@ def test_calibrated_speeds_keep_the_papers_order():
         assert lo <= getattr(DEFAULT_PARAMETERS, k) <= hi
 
 
+def test_tank_calibration_reproduces_the_measured_speeds_and_predicts_two_of_them():
+    from fishfab.dynamics.parameters import TANK_PARAMETERS
+    rows = calibrate_model.table(TANK_PARAMETERS, target="measured")
+    for name, paper, model, err, _kind in rows:
+        assert paper == pytest.approx(100 * PAPER_RESULTS[name].measured_speed_m_s)
+        assert abs(err) < 15.0, (name, model, paper)
+    for k in calibrate_model.PRIOR:
+        _est, lo, hi = calibrate_model.PRIOR[k]
+        assert lo <= getattr(TANK_PARAMETERS, k) <= hi
+    # the hold-out: fitted on two designs only, the other two are predictions within 30 %
+    res = calibrate_model.fit(calibrate_model.FIT_DESIGNS, base=TANK_PARAMETERS, target="measured", max_nfev=25)
+    for name, _paper, _model, err, kind in calibrate_model.table(res.params, res.fitted_on, target="measured"):
+        assert kind == ("fitted" if name in calibrate_model.FIT_DESIGNS else "predicted")
+        assert abs(err) < (15.0 if kind == "fitted" else 30.0), (name, err)
+    c = calibrate_model.claim_speeds(TANK_PARAMETERS)
+    assert c[0.1] < 0.02 and c[0.1] < c[0.5] and c[0.9] < 1.10 * c[0.5]
+
+
+def test_calibration_targets_are_checked():
+    with pytest.raises(ValueError, match="simulated, measured"):
+        calibrate_model.target_speeds(("best_speed",), "tank")
+
+
 def test_paper_section3_claims_for_the_best_speed_fin():
     c = calibrate_model.claim_speeds(DEFAULT_PARAMETERS)
     assert c[0.1] < 0.02  # slower than 2 cm/s at PWR 0.1
@@ -111,3 +134,24 @@ def test_power_of_the_named_designs_is_p_max_times_pwr():
     for d in NAMED_DESIGNS.values():
         assert simulate(d, duration_s=0.5).power_w == pytest.approx(0.24 * d.pwr)
     assert simulate(get_design("best_speed"), duration_s=0.5).power_w == pytest.approx(0.120, abs=0.010)
+
+
+def test_calibration_limits_widens_the_model_only_where_asked():
+    from fishfab.dynamics import calibration_limits as cl
+    from fishfab.dynamics.parameters import I_CA, I_CJ, I_IEFF, I_IMAG, I_KJ
+    g = cl.study_genes()
+    base = derived_parameters(g)
+    same = cl.kernel_rows(g, {})
+    np.testing.assert_array_equal(same, base)
+    p = cl.kernel_rows(g, {"stiffness_scale": 4.0, "inertia_scale": 2.0}, damping_exponents=(2.0, 3.0))
+    dom = list(cl.NAMES).index("dominated")
+    assert p[dom, I_CA] == pytest.approx(base[dom, I_CA] * 1.3 ** 2 * (3.9 / 3.8) ** 3)
+    assert p[0, I_CA] == pytest.approx(base[0, I_CA])  # the reference fin keeps c_a
+    np.testing.assert_allclose(p[:, I_KJ], 4 * base[:, I_KJ])
+    # stiffer by 4 means omega_1 twice as high: c_j = 2 zeta / omega_1 k_j keeps the damping ratio
+    np.testing.assert_allclose(p[:, I_CJ], 2 * base[:, I_CJ])
+    np.testing.assert_allclose(p[:, I_IEFF] - p[:, I_IMAG], 2 * (base[:, I_IEFF] - base[:, I_IMAG]))
+    # the study's shipped-model speeds are the calibration table's
+    s = cl.speeds({})
+    table = {row[0]: row[2] for row in calibrate_model.table()}
+    np.testing.assert_allclose(100 * s[:4], [table[k] for k in cl.NAMES], rtol=1e-12)

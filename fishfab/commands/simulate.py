@@ -21,6 +21,9 @@ def register(subparsers) -> None:
                         "for small fins whose stop-to-stop stroke is shorter); ignored with --reference")
     p.add_argument("--reference", action="store_true",
                    help="use the scipy Radau reference solver (seconds per run) instead of the fast path")
+    p.add_argument("--calibration", choices=("paper", "tank"), default="paper",
+                   help="model coefficients fitted to the paper's simulated speeds (paper, the default, as the "
+                        "evolution uses) or to its water-tank measurements (tank: what a printed fin swims)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--plot", metavar="FILE.png",
                    help="write a figure: trajectory, fin shapes over one drive period, speed over time")
@@ -32,6 +35,7 @@ def run(args) -> int:
     from .. import units
     from ..designs import NAMED_DESIGN_NOTES
     from ..dynamics import simulate
+    from ..dynamics.parameters import CALIBRATIONS
     from ..errors import DesignError
     from ._common import design_from_args, print_json
 
@@ -44,7 +48,7 @@ def run(args) -> int:
         from ..fileio import check_output_file
         check_output_file(args.plot, (".png",), "--plot")  # before the simulation, not after it
     result = simulate(design, duration_s=args.duration, dt_s=args.dt, reference=args.reference,
-                      record=bool(args.plot))
+                      record=bool(args.plot), params=CALIBRATIONS[args.calibration])
     if args.plot:
         from ..plots.simulation import plot_simulation
         plot_simulation(result, args.plot)
@@ -54,6 +58,7 @@ def run(args) -> int:
         "power_mw": units.w_to_mw(result.power_w),
         "duration_s": result.duration_s,
         "solver": result.solver,
+        "calibration": args.calibration,
         "dt_s": result.dt_s,
     })
     if args.plot:
@@ -68,6 +73,7 @@ def run(args) -> int:
         if note:
             print(f"  note: {note}")
         solver = "reference (Radau)" if args.reference else f"fast (step {result.dt_s:g} s)"
+        solver += f", {args.calibration} calibration"
         print(f"  speed {out['speed_cm_s']:.3f} cm/s over the last {result.duration_s / 2:g} s "
               f"of {result.duration_s:g} s, {solver}")
         print(f"  power {out['power_mw']:.1f} mW")

@@ -30,11 +30,15 @@ FIT_DESIGNS = ("best_speed", "best_energy")
 
 #: Physical estimate and plausible range of each free coefficient [SI] (the prior and the bounds).
 PRIOR = {
-    "drag_coefficient": (0.6, 0.1, 6.0),  # C_D of a blunt 7 cm body on its frontal area
+    "drag_coefficient": (0.6, 0.1, 10.0),  # C_D of a blunt 7 cm body on S (upper bound: C_D S = 30 cm²)
     "actuator_damping_nms": (5e-6, 1e-7, 2e-4),  # magnet friction, eddy currents, fin's fluid resistance
     "centering_stiffness_nm_per_rad": (2e-4, 2e-5, 1e-3),  # centering magnet
     "fin_damping_ratio": (0.1, 0.02, 2.0),  # first-mode damping ratio of the printed fin
 }
+#: What a calibration is fitted to: the paper's Table 3 "simulation" column (default) or its
+#: "measured" (water tank) column.
+TARGETS = ("simulated", "measured")
+
 #: Weight of the prior residual log(value / estimate) against one design's log speed error.
 PRIOR_WEIGHT = 0.05
 
@@ -68,10 +72,19 @@ def claim_speeds(params: ModelParameters, dt_s: float | None = None) -> dict:
     return dict(zip((0.1, 0.5, 0.9), s))
 
 
-def residuals(x, names=FIT_DESIGNS, base: ModelParameters = DEFAULT_PARAMETERS, dt_s: float | None = None):
+def target_speeds(names, target: str = "simulated") -> np.ndarray:
+    """Return the paper's Table 3 speeds [m/s] of the named designs: its simulated or measured column."""
+    if target not in TARGETS:
+        raise ValueError(f"target must be one of {', '.join(TARGETS)}, got {target!r}")
+    col = "simulated_speed_m_s" if target == "simulated" else "measured_speed_m_s"
+    return np.array([getattr(PAPER_RESULTS[k], col) for k in names])
+
+
+def residuals(x, names=FIT_DESIGNS, base: ModelParameters = DEFAULT_PARAMETERS, dt_s: float | None = None,
+              target: str = "simulated"):
     """Return the least-squares residual vector for log-coefficients x (order CALIBRATED)."""
     params = base.with_values(**{k: float(math.exp(v)) for k, v in zip(CALIBRATED, x)})
-    target = np.array([PAPER_RESULTS[k].simulated_speed_m_s for k in names])
+    target = target_speeds(names, target)
     s = _speeds(params, names, dt_s)
     r = list(np.log(np.where(np.isfinite(s) & (s > 0), s, 1e-6) / target))
     c = claim_speeds(params, dt_s)
@@ -84,14 +97,15 @@ def residuals(x, names=FIT_DESIGNS, base: ModelParameters = DEFAULT_PARAMETERS, 
 
 
 def fit(names=FIT_DESIGNS, base: ModelParameters = DEFAULT_PARAMETERS, x0=None, dt_s: float | None = None,
-        max_nfev: int = 80) -> CalibrationResult:
-    """Fit the CALIBRATED coefficients on the named designs; return a CalibrationResult."""
+        max_nfev: int = 80, target: str = "simulated") -> CalibrationResult:
+    """Fit the CALIBRATED coefficients on the named designs to the paper's `target` speeds (Table 3
+    "simulated" or "measured" column); return a CalibrationResult."""
     if x0 is None:
         x0 = [math.log(getattr(base, k)) for k in CALIBRATED]
     lo = [math.log(PRIOR[k][1]) for k in CALIBRATED]
     hi = [math.log(PRIOR[k][2]) for k in CALIBRATED]
     x0 = np.clip(x0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
-    opt = least_squares(residuals, x0, bounds=(lo, hi), args=(tuple(names), base, dt_s), diff_step=0.03,
+    opt = least_squares(residuals, x0, bounds=(lo, hi), args=(tuple(names), base, dt_s, target), diff_step=0.03,
                         max_nfev=max_nfev, x_scale=1.0)
     values = {k: float(math.exp(v)) for k, v in zip(CALIBRATED, opt.x)}
     params = base.with_values(**values)
@@ -101,31 +115,41 @@ def fit(names=FIT_DESIGNS, base: ModelParameters = DEFAULT_PARAMETERS, x0=None, 
                              fitted_on=tuple(names), optimizer=opt)
 
 
-def table(params: ModelParameters = DEFAULT_PARAMETERS, fitted_on=SHIPPED_FIT_DESIGNS, dt_s: float | None = None):
-    """Return rows (design, paper cm/s, simulated cm/s, error %, 'fitted'/'predicted') for params."""
+def table(params: ModelParameters = DEFAULT_PARAMETERS, fitted_on=SHIPPED_FIT_DESIGNS, dt_s: float | None = None,
+          target: str = "simulated"):
+    """Return rows (design, paper cm/s, model cm/s, error %, 'fitted'/'predicted') for params, against
+    the paper's `target` column of Table 3."""
     names = tuple(NAMED_DESIGNS)
     s = _speeds(params, names, dt_s)
     rows = []
-    for k, v in zip(names, s):
-        paper = PAPER_RESULTS[k].simulated_speed_m_s
+    for k, v, paper in zip(names, s, target_speeds(names, target)):
         rows.append((k, 100 * paper, 100 * v, 100 * (v / paper - 1), "fitted" if k in fitted_on else "predicted"))
     return rows
 
 
-def main() -> None:  # pragma: no cover - a research script, exercised by hand
+def main(argv=None) -> None:  # pragma: no cover - a research script, exercised by hand
+    import argparse
+
+    from .parameters import CALIBRATIONS
+
+    ap = argparse.ArgumentParser(prog="python -m fishfab.dynamics.calibrate_model", description=__doc__.splitlines()[0])
+    ap.add_argument("--target", choices=TARGETS, default="simulated",
+                    help="fit to the paper's Table 3 simulated speeds (the 'paper' set) or measured ones ('tank')")
+    args = ap.parse_args(argv)
+    shipped = CALIBRATIONS["paper" if args.target == "simulated" else "tank"]
+    print(f"target: paper Table 3 {args.target} speeds")
     print("shipped coefficients (parameters.py), fitted on:", ", ".join(SHIPPED_FIT_DESIGNS))
     for k in CALIBRATED:
-        print(f"  {k} = {getattr(DEFAULT_PARAMETERS, k):.4g}")
-    for row in table(DEFAULT_PARAMETERS, SHIPPED_FIT_DESIGNS):
+        print(f"  {k} = {getattr(shipped, k):.4g}")
+    for row in table(shipped, SHIPPED_FIT_DESIGNS, target=args.target):
         print("  %-12s paper %5.2f  model %5.2f cm/s  %+6.1f %%  %s" % row)
-    print("  claims (best_speed, cm/s):",
-          {k: round(100 * v, 3) for k, v in claim_speeds(DEFAULT_PARAMETERS).items()})
+    print("  claims (best_speed, cm/s):", {k: round(100 * v, 3) for k, v in claim_speeds(shipped).items()})
     for names in (SHIPPED_FIT_DESIGNS, FIT_DESIGNS):
-        res = fit(names)
+        res = fit(names, base=shipped, target=args.target)
         print("re-fit on:", ", ".join(res.fitted_on), f"(cost {res.optimizer.cost:.4g}, {res.optimizer.nfev} runs)")
         for k, v in res.values.items():
             print(f"  {k} = {v:.4g}")
-        for row in table(res.params, res.fitted_on):
+        for row in table(res.params, res.fitted_on, target=args.target):
             print("  %-12s paper %5.2f  model %5.2f cm/s  %+6.1f %%  %s" % row)
         print("  claims (best_speed, cm/s):", {k: round(100 * v, 3) for k, v in claim_speeds(res.params).items()})
 

@@ -77,6 +77,21 @@ class ModelParameters:
 #: The calibrated parameter set every simulation uses by default (see docs/model.md, "Calibration").
 DEFAULT_PARAMETERS = ModelParameters()
 
+#: The same model calibrated to the paper's *measured* (water-tank) speeds of Table 3 instead of its
+#: simulated ones (docs/model.md, section 7.3): the four CALIBRATED coefficients re-fitted by
+#: `python -m fishfab.dynamics.calibrate_model --target measured`, everything else unchanged.
+#: Use it to predict what a printed fin swims in the tank: `fishfab simulate --calibration tank`.
+TANK_PARAMETERS = DEFAULT_PARAMETERS.with_values(
+    drag_coefficient=7.29,  # C_D S = 21.9 cm²
+    actuator_damping_nms=5.93e-6,
+    centering_stiffness_nm_per_rad=8.56e-5,
+    fin_damping_ratio=0.167,
+)
+
+#: Named calibrations: "paper" (the default; fitted to the paper's simulated speeds, what the
+#: evolution study uses) and "tank" (fitted to its water-tank measurements).
+CALIBRATIONS = {"paper": DEFAULT_PARAMETERS, "tank": TANK_PARAMETERS}
+
 #: Names of the calibrated coefficients, in the order calibrate_model.py fits them.
 CALIBRATED = ("drag_coefficient", "actuator_damping_nms", "centering_stiffness_nm_per_rad", "fin_damping_ratio")
 
