@@ -27,7 +27,7 @@ from fishfab.materials import FIN_THICKNESS_M, fin_stiffness, load_calibration
 METADATA_KEYS = {"design", "genes", "spring_nm_per_rad", "spring_snapped_nm_per_rad", "youngs_modulus_pa",
                  "t_inner_mm", "t_inner_snapped_mm", "stiffness_status", "calibration_file", "calibration_sha256",
                  "calibration_source_file", "calibration_source_sha256", "predicted_speed_cm_s",
-                 "predicted_power_mw", "fishfab_version"}
+                 "predicted_tank_speed_cm_s", "predicted_power_mw", "fishfab_version"}
 
 
 @pytest.fixture(scope="session")
@@ -75,7 +75,7 @@ def test_named_design_exports_every_file(exports, name):
     # the shipped calibration does not reach E of 1-2 MPa inside its data: said plainly on stderr, not refused
     assert ("EXTRAPOLATED" in stderr) == (res.status == "extrapolated")
     for line in ("design            " + name, "K_s required", "E required", "t_inner", "K_s obtained",
-                 "status            " + res.status, "predicted", "files"):
+                 "status            " + res.status, "predicted", "expected in tank", "files"):
         assert line in stdout
     for file_name in FILE_NAMES:
         assert str(folder / file_name) in stdout
@@ -113,6 +113,7 @@ def test_fin_3mf_reads_back_strict_with_analytic_volumes(exports, name):
     assert float(md["t_inner_snapped_mm"]) == pytest.approx(t)
     assert float(md["spring_nm_per_rad"]) == pytest.approx(design.spring_nm_per_rad)
     assert float(md["predicted_speed_cm_s"]) > 0 and float(md["predicted_power_mw"]) > 0
+    assert float(md["predicted_tank_speed_cm_s"]) > 0
     assert json.loads(md["genes"])["length_cm"] == pytest.approx(units.m_to_cm(design.length_m))
     cal = load_calibration()
     assert md["calibration_sha256"] == cal.path_sha256
@@ -172,6 +173,14 @@ def test_design_json_and_preview_read_back(exports):
     assert record["fishfab_version"] == __version__
     assert record["files"] == list(FILE_NAMES)
     assert record["prediction"]["speed_cm_s"] > 0
+    # the tank prediction is the tank calibration's simulation of this very design
+    from fishfab.dynamics import simulate
+    from fishfab.dynamics.parameters import TANK_PARAMETERS
+    import dataclasses
+    printed = dataclasses.replace(d, spring_nm_per_rad=res.spring_snapped_nm_per_rad)  # the K_s the print gets
+    tank = units.m_s_to_cm_s(simulate(printed, params=TANK_PARAMETERS).speed_m_s)
+    assert record["prediction"]["tank_speed_cm_s"] == pytest.approx(tank, rel=1e-12)
+    assert abs(record["prediction"]["tank_speed_cm_s"] / record["prediction"]["speed_cm_s"] - 1) > 0.01
     png = matplotlib.image.imread(folder / "preview.png")
     assert png.ndim == 3 and png.shape[0] > 400 and png.shape[1] > 600
     assert png[..., :3].std() > 0.05  # not a blank canvas

@@ -14,6 +14,8 @@ mold_top.3mf/.step, mold_bottom.3mf/.step, design.json, preview.png.
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import os
 from dataclasses import dataclass, field
@@ -45,11 +47,15 @@ FILE_NAMES = ("fin.3mf", f"fin_{CORE_MATERIAL}.stl", f"fin_{SKIN_MATERIAL}.stl",
 
 @dataclass(frozen=True)
 class Prediction:
-    """Predicted swimming of the design: speed [m/s] and power [W], or why there is none."""
+    """Predicted swimming of the design, or why there is none: speed [m/s] with the default
+    calibration (fitted to the paper's simulated speeds), tank_speed [m/s] with the tank calibration
+    (fitted to its water-tank measurements) of the fin as printed, i.e. with the spring constant the
+    snapped core gives (what the printed fin is expected to swim), power [W]."""
 
     speed_m_s: float | None
     power_w: float | None
     note: str = ""
+    tank_speed_m_s: float | None = None
 
 
 @dataclass
@@ -74,17 +80,24 @@ class ExportPlan:
         return self.design.label
 
 
-def predict(design: Design) -> Prediction:
-    """Return the simulator's speed and power for design, or a Prediction saying why there is none."""
+def predict(design: Design, printed_spring_nm_per_rad: float | None = None) -> Prediction:
+    """Return the simulator's speed and power for design, or a Prediction saying why there is none.
+
+    The tank speed is simulated with printed_spring_nm_per_rad [N·m/rad] (the K_s the printed core
+    gives) when given, else with the design's own K_s."""
     try:
         from ..dynamics import simulate
     except (ImportError, AttributeError):
         return Prediction(None, None, "the simulator (fishfab.dynamics.simulate) is not available in this install")
     try:
+        from ..dynamics.parameters import TANK_PARAMETERS
         res = simulate(design)
+        printed = design if printed_spring_nm_per_rad is None else dataclasses.replace(
+            design, spring_nm_per_rad=float(printed_spring_nm_per_rad))
+        tank = simulate(printed, params=TANK_PARAMETERS)
     except SimulationError as exc:
         return Prediction(None, None, f"simulation failed: {exc}")
-    return Prediction(float(res.speed_m_s), float(res.power_w))
+    return Prediction(float(res.speed_m_s), float(res.power_w), tank_speed_m_s=float(tank.speed_m_s))
 
 
 def check_design(design: Design) -> list[str]:
@@ -123,7 +136,7 @@ def plan_export(design: Design, calibration=None, layer_m: float | None = None, 
     fin = fin_solids(design.length_m, design.height_m, res.t_inner_snapped_m, FIN_THICKNESS_M, mount)
     mold_spec = inputs.load_mold(mold_path)
     mold = build_mold(build_body(inputs.load_body(body_path), mold_spec), mold_spec)
-    prediction = predict(design) if simulate else Prediction(None, None, "not simulated")
+    prediction = predict(design, res.spring_snapped_nm_per_rad) if simulate else Prediction(None, None, "not simulated")
     return ExportPlan(design, res, prediction, fin, mold, mount, warnings)
 
 
@@ -159,6 +172,7 @@ def design_record(plan: ExportPlan) -> dict:
                         "source_file": cal.source_file, "source_sha256": cal.source_sha256,
                         "chosen_model": cal.chosen_model},
         "prediction": {"speed_cm_s": None if pr.speed_m_s is None else units.m_s_to_cm_s(pr.speed_m_s),
+                       "tank_speed_cm_s": None if pr.tank_speed_m_s is None else units.m_s_to_cm_s(pr.tank_speed_m_s),
                        "power_mw": None if pr.power_w is None else units.w_to_mw(pr.power_w), "note": pr.note},
         "fin": {
             "length_mm": units.m_to_mm(g.length_m), "height_mm": units.m_to_mm(g.height_m),
@@ -208,6 +222,7 @@ def fin_metadata(plan: ExportPlan) -> dict[str, str]:
         "calibration_source_file": str(cal.source_file or ""),
         "calibration_source_sha256": cal.source_sha256 or "",
         "predicted_speed_cm_s": "" if pr.speed_m_s is None else repr(units.m_s_to_cm_s(pr.speed_m_s)),
+        "predicted_tank_speed_cm_s": "" if pr.tank_speed_m_s is None else repr(units.m_s_to_cm_s(pr.tank_speed_m_s)),
         "predicted_power_mw": "" if pr.power_w is None else repr(units.w_to_mw(pr.power_w)),
         "prediction_note": pr.note,
         "fishfab_version": __version__,

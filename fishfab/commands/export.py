@@ -68,7 +68,12 @@ def _summary(plan, paths, seconds) -> str:
         f"status            {res.status}",
     ]
     if pr.speed_m_s is not None:
-        lines.append(f"predicted         {units.m_s_to_cm_s(pr.speed_m_s):.3g} cm/s, {units.w_to_mw(pr.power_w):.3g} mW")
+        lines.append(f"predicted         {units.m_s_to_cm_s(pr.speed_m_s):.3g} cm/s (model as calibrated to the paper's "
+                     f"simulation), {units.w_to_mw(pr.power_w):.3g} mW")
+        if pr.tank_speed_m_s is not None:
+            lines.append(f"expected in tank  {units.m_s_to_cm_s(pr.tank_speed_m_s):.3g} cm/s for the fin as printed "
+                         f"(K_s {units.nm_to_unm(res.spring_snapped_nm_per_rad):.4g} µN·m/rad; tank calibration, "
+                         "docs/model.md section 7.3)")
     else:
         lines.append(f"predicted         n/a ({pr.note})")
     dims = " x ".join(f"{x:.0f}" for x in plan.mold.dimensions_mm())
