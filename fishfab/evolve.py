@@ -46,6 +46,10 @@ SPRING_SCALES = ("linear", "log")
 SPRING_INDEX = designs.GENE_NAMES.index("spring_nm_per_rad")
 
 
+#: Configuration keys newer than the first run-folder format, with the value runs without them used.
+OPTIONAL_CONFIG_KEYS = {"calibration": "paper"}
+
+
 @dataclass(frozen=True)
 class EvolutionConfig:
     """Everything that determines a study's result; stored in the manifest, compared on --resume."""
@@ -63,6 +67,7 @@ class EvolutionConfig:
     mutation: str = "per-variable"  # 20 % per gene (the usual NSGA-II reading) or "per-individual"
     spring_scale: str = "linear"  # K_s gene linear in N·m/rad (paper's wording) or "log" (log10 K_s)
     diverged_penalty_m: float = 1.0  # [m] added to the constraint violation of a diverged simulation (> 0.029 m, the largest geometric one)
+    calibration: str = "paper"  # model coefficients: "paper" (fitted to its simulated speeds) or "tank" (docs/model.md 7)
 
     def validate(self) -> "EvolutionConfig":
         """Return self if every setting is in range, else raise FishfabError naming the setting."""
@@ -86,6 +91,8 @@ class EvolutionConfig:
         need(self.mutation in MUTATION_READINGS, "mutation", f"must be one of {', '.join(MUTATION_READINGS)}")
         need(self.spring_scale in SPRING_SCALES, "spring_scale", f"must be one of {', '.join(SPRING_SCALES)}")
         need(self.diverged_penalty_m > 0, "diverged_penalty_m", "must be > 0 m")
+        from .dynamics.parameters import CALIBRATIONS
+        need(self.calibration in CALIBRATIONS, "calibration", f"must be one of {', '.join(CALIBRATIONS)}")
         return self
 
     def to_dict(self) -> dict:
@@ -96,6 +103,7 @@ class EvolutionConfig:
     def from_dict(cls, data: dict, where: str = "config") -> "EvolutionConfig":
         """Return the configuration stored in a manifest; unknown or missing keys raise RunFolderError."""
         names = {f.name for f in fields(cls)}
+        data = {**OPTIONAL_CONFIG_KEYS, **data}  # keys added later; older run folders used their defaults
         unknown = sorted(set(data) - names)
         missing = sorted(names - set(data))
         if unknown or missing:
@@ -131,7 +139,7 @@ class FinProblem(Problem):
     """
 
     def __init__(self, spring_scale: str = "linear", duration_s: float = 10.0, dt_s: float | None = None,
-                 diverged_penalty_m: float = 1.0, evaluate=None):
+                 diverged_penalty_m: float = 1.0, evaluate=None, calibration: str = "paper"):
         xl, xu = designs.LOWER_BOUNDS.copy(), designs.UPPER_BOUNDS.copy()
         if spring_scale == "log":
             xl[SPRING_INDEX], xu[SPRING_INDEX] = np.log10(xl[SPRING_INDEX]), np.log10(xu[SPRING_INDEX])
@@ -143,6 +151,7 @@ class FinProblem(Problem):
         self.dt_s = dt_s
         self.diverged_penalty_m = float(diverged_penalty_m)
         self.evaluate_fn = evaluate  # None = fishfab.dynamics.evaluate_batch, looked up at call time
+        self.calibration = calibration  # the default simulator's coefficients (parameters.CALIBRATIONS)
 
     def decode(self, X) -> np.ndarray:
         """Return the SI genes (n, 5) of pymoo variables X (n, 5)."""
@@ -163,10 +172,13 @@ class FinProblem(Problem):
 
     def simulate(self, genes: np.ndarray):
         """Return (speed [m/s], power [W], diverged) arrays for SI genes (n, 5), in one batched call."""
-        evaluate = self.evaluate_fn
-        if evaluate is None:
-            from .dynamics import evaluate_batch as evaluate
-        result = evaluate(genes, duration_s=self.duration_s, dt_s=self.dt_s)
+        if self.evaluate_fn is None:
+            from .dynamics import evaluate_batch
+            from .dynamics.parameters import CALIBRATIONS
+            result = evaluate_batch(genes, duration_s=self.duration_s, dt_s=self.dt_s,
+                                    params=CALIBRATIONS[self.calibration])
+        else:  # a replacement simulator (tests, research) brings its own coefficients
+            result = self.evaluate_fn(genes, duration_s=self.duration_s, dt_s=self.dt_s)
         speed = np.asarray(result.speed_m_s, dtype=float).reshape(-1)
         power = np.asarray(result.power_w, dtype=float).reshape(-1)
         diverged = np.asarray(result.diverged, dtype=bool).reshape(-1)
@@ -193,7 +205,8 @@ class FinProblem(Problem):
 def make_problem(config: EvolutionConfig, evaluate=None) -> FinProblem:
     """Return the FinProblem of a configuration (evaluate None = fishfab.dynamics.evaluate_batch)."""
     return FinProblem(spring_scale=config.spring_scale, duration_s=config.duration_s, dt_s=config.dt_s,
-                      diverged_penalty_m=config.diverged_penalty_m, evaluate=evaluate)
+                      diverged_penalty_m=config.diverged_penalty_m, evaluate=evaluate,
+                      calibration=config.calibration)
 
 
 def make_mutation(config: EvolutionConfig):

@@ -15,7 +15,8 @@ dask.distributed scheduler (--scheduler). Units: --duration and --dt in seconds.
 
 #: CLI option -> EvolutionConfig field, for the settings that determine the result.
 SETTINGS = {"replicates": "replicates", "generations": "generations", "pop_size": "pop_size", "seed": "seed",
-            "duration": "duration_s", "dt": "dt_s", "mutation": "mutation", "spring_scale": "spring_scale"}
+            "duration": "duration_s", "dt": "dt_s", "mutation": "mutation", "spring_scale": "spring_scale",
+            "calibration": "calibration"}
 
 
 def register(subparsers) -> None:
@@ -33,6 +34,9 @@ def register(subparsers) -> None:
     p.add_argument("--dt", type=float, metavar="S", help="simulator time step [s] (default: the simulator's own)")
     p.add_argument("--mutation", choices=("per-variable", "per-individual"),
                    help="reading of the 20 %% mutation probability (default per-variable)")
+    p.add_argument("--calibration", choices=("paper", "tank"),
+                   help="model coefficients fitted to the paper's simulated speeds (paper, default) or to its "
+                        "water-tank speeds (tank; docs/model.md section 7)")
     p.add_argument("--spring-scale", choices=("linear", "log"),
                    help="encoding of the spring-constant gene (default linear, the paper's wording)")
     p.add_argument("--workers", type=int, metavar="N",
