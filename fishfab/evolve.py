@@ -138,6 +138,10 @@ class FinProblem(Problem):
     fishfab.dynamics.evaluate_batch); it is called once per population.
     """
 
+    #: Class default, so a problem unpickled from a checkpoint written before this attribute existed
+    #: (those runs all used the paper calibration) still has it.
+    calibration = "paper"
+
     def __init__(self, spring_scale: str = "linear", duration_s: float = 10.0, dt_s: float | None = None,
                  diverged_penalty_m: float = 1.0, evaluate=None, calibration: str = "paper"):
         xl, xu = designs.LOWER_BOUNDS.copy(), designs.UPPER_BOUNDS.copy()
@@ -151,6 +155,12 @@ class FinProblem(Problem):
         self.dt_s = dt_s
         self.diverged_penalty_m = float(diverged_penalty_m)
         self.evaluate_fn = evaluate  # None = fishfab.dynamics.evaluate_batch, looked up at call time
+        from .dynamics.parameters import CALIBRATIONS
+        if calibration not in CALIBRATIONS:
+            raise FishfabError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got {calibration!r}")
+        if evaluate is not None and calibration != "paper":
+            raise FishfabError(f"calibration {calibration!r} applies to fishfab's own simulator; a replacement "
+                               "evaluate function brings its own coefficients (leave calibration at 'paper')")
         self.calibration = calibration  # the default simulator's coefficients (parameters.CALIBRATIONS)
 
     def decode(self, X) -> np.ndarray:

@@ -337,3 +337,9 @@ def remove_temporaries(run_dir) -> list[Path]:
                 except FileNotFoundError:
                     pass
     return removed
+
+
+def run_calibration(run_dir) -> str:
+    """Return the model calibration ("paper" or "tank", fishfab.dynamics.parameters.CALIBRATIONS) a run
+    folder was evolved with; runs written before the setting existed used "paper"."""
+    return str(load_manifest(run_dir).get("config", {}).get("calibration", "paper"))

@@ -93,3 +93,15 @@ def test_analysis_of_a_tiny_history_reports_what_it_could_not_do():
     s = json.loads(json.dumps(summary(a), allow_nan=False))
     assert s["clusters"] is None and s["picks"]["cluster=energy"] is None
     assert s["picks"]["max-speed"] is not None
+
+
+def test_report_names_the_model_calibration_of_the_run(analysis):
+    s = summary(analysis)
+    assert s["calibration"] == "paper"  # no manifest: the default, as for runs from before the setting
+    assert "Model calibration: paper (" in markdown(s, [])
+    tank = analyze_history(synthetic_history(), manifest={"config": {"calibration": "tank"}}, run="tank",
+                           max_power_w=P_MAX_W)
+    st = summary(tank)
+    assert tank.calibration == "tank" and st["calibration"] == "tank"
+    md = markdown(st, [])
+    assert "Model calibration: tank (" in md and "water-tank" in md

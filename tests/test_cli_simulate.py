@@ -130,5 +130,9 @@ def test_tank_calibration_option_uses_the_tank_coefficients(capsys):
     paper = simulate(get_design("dominated"), duration_s=2.0).speed_m_s
     assert obj["speed_cm_s"] == pytest.approx(100 * tank, rel=1e-12)
     assert abs(tank / paper - 1) > 0.05  # the two calibrations really differ
+    d = get_design("dominated")
+    assert simulate(d, duration_s=0.2, params=TANK_PARAMETERS).calibration == "tank"
+    assert simulate(d, duration_s=0.2).calibration == "paper"
+    assert simulate(d, duration_s=0.2, params=TANK_PARAMETERS.with_values(drag_coefficient=1.0)).calibration == "custom"
     rc, _out, err = _run(capsys, "--design", "dominated", "--calibration", "lab")
     assert rc == 2 and "paper" in err and "tank" in err

@@ -101,15 +101,16 @@ def test_tank_calibration_reproduces_the_measured_speeds_and_predicts_two_of_the
     rows = calibrate_model.table(TANK_PARAMETERS, target="measured")
     for name, paper, model, err, _kind in rows:
         assert paper == pytest.approx(100 * PAPER_RESULTS[name].measured_speed_m_s)
-        assert abs(err) < 15.0, (name, model, paper)
+        assert abs(err) < 6.0, (name, model, paper)  # docs/model.md 7.3: within 5 % (issue: 15 %)
     for k in calibrate_model.PRIOR:
         _est, lo, hi = calibrate_model.PRIOR[k]
         assert lo <= getattr(TANK_PARAMETERS, k) <= hi
-    # the hold-out: fitted on two designs only, the other two are predictions within 30 %
-    res = calibrate_model.fit(calibrate_model.FIT_DESIGNS, base=TANK_PARAMETERS, target="measured", max_nfev=25)
+    # the hold-out, from the *paper* calibration's coefficients (which never saw the tank speeds):
+    # fitted on two designs only, the other two are predictions (docs: within 6 %; issue: 30 %)
+    res = calibrate_model.fit(calibrate_model.FIT_DESIGNS, base=DEFAULT_PARAMETERS, target="measured", max_nfev=25)
     for name, _paper, _model, err, kind in calibrate_model.table(res.params, res.fitted_on, target="measured"):
         assert kind == ("fitted" if name in calibrate_model.FIT_DESIGNS else "predicted")
-        assert abs(err) < (15.0 if kind == "fitted" else 30.0), (name, err)
+        assert abs(err) < (3.0 if kind == "fitted" else 8.0), (name, err)
     c = calibrate_model.claim_speeds(TANK_PARAMETERS)
     assert c[0.1] < 0.02 and c[0.1] < c[0.5] and c[0.9] < 1.10 * c[0.5]
 

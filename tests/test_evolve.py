@@ -12,6 +12,7 @@ from fishfab import designs, runs
 from fishfab.dynamics import evaluate_batch
 from fishfab.evolve import (EvolutionConfig, FinProblem, advance_replicate, batch_rank, make_algorithm,
                             make_problem, replicate_seeds, run_study)
+from fishfab.errors import FishfabError, RunFolderError
 from fishfab.parallel import ProcessRunner
 
 #: Tiny study: 2 replicates x 3 generations x 8 individuals, 1 s simulated each.
@@ -252,5 +253,22 @@ def test_tank_calibration_evaluates_with_the_tank_coefficients_and_old_manifests
     g = table[list(designs.GENE_NAMES)].to_numpy()
     np.testing.assert_array_equal(table["speed_m_s"].to_numpy(),
                                   evaluate_batch(g, duration_s=1.0, params=TANK_PARAMETERS).speed_m_s)
-    with pytest.raises(Exception, match="calibration"):
+    with pytest.raises(RunFolderError, match="calibration"):
         run_study(out, resume=True, requested={"calibration": "paper"}, progress=False)
+
+
+def test_problem_from_an_older_checkpoint_reads_as_paper_calibration():
+    import pickle
+    problem = FinProblem(duration_s=1.0)
+    del problem.__dict__["calibration"]  # what a checkpoint pickled before the attribute existed holds
+    again = pickle.loads(pickle.dumps(problem))
+    assert again.calibration == "paper"
+    genes = designs.get_design("best_energy").genes()[None, :]
+    np.testing.assert_array_equal(again.simulate(genes)[0], evaluate_batch(genes, duration_s=1.0).speed_m_s)
+
+
+def test_problem_rejects_unknown_calibrations_and_custom_simulators_with_tank():
+    with pytest.raises(FishfabError, match="paper, tank"):
+        FinProblem(calibration="lab")
+    with pytest.raises(FishfabError, match="own coefficients"):
+        FinProblem(calibration="tank", evaluate=_diverging_simulator)

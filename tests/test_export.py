@@ -113,7 +113,9 @@ def test_fin_3mf_reads_back_strict_with_analytic_volumes(exports, name):
     assert float(md["t_inner_snapped_mm"]) == pytest.approx(t)
     assert float(md["spring_nm_per_rad"]) == pytest.approx(design.spring_nm_per_rad)
     assert float(md["predicted_speed_cm_s"]) > 0 and float(md["predicted_power_mw"]) > 0
-    assert float(md["predicted_tank_speed_cm_s"]) > 0
+    record = json.loads((folder / "design.json").read_text(encoding="utf-8"))
+    assert float(md["predicted_tank_speed_cm_s"]) == pytest.approx(record["prediction"]["tank_speed_cm_s"], rel=1e-12)
+    assert float(md["predicted_speed_cm_s"]) == pytest.approx(record["prediction"]["speed_cm_s"], rel=1e-12)
     assert json.loads(md["genes"])["length_cm"] == pytest.approx(units.m_to_cm(design.length_m))
     cal = load_calibration()
     assert md["calibration_sha256"] == cal.path_sha256

@@ -84,7 +84,8 @@ def test_cli_sweep_writes_csv_and_png(tmp_path, capsys):
     np.testing.assert_array_equal(table["feasible"], table["height_m"] <= 0.01 + 1e-9)
     img = imread(out / "sweep_best_energy_height.png")
     assert img.shape[0] > 100 and np.std(img) > 0.01
-    assert "best_energy height: 5 points" in capsys.readouterr().out
+    assert "best_energy height (paper calibration): 5 points" in capsys.readouterr().out
+    assert set(table["calibration"]) == {"paper"}
 
 
 def test_cli_sweep_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
@@ -111,3 +112,35 @@ def test_cli_sweep_around_a_design_picked_from_a_run(tmp_path, capsys):
     np.testing.assert_allclose(table["length_m"], d.length_m)
     assert main(["sweep", "--run", str(run), "--param", "pwr", "--out", str(out)]) == 2
     assert "go together" in capsys.readouterr().err
+
+
+def test_sweep_of_a_tank_run_uses_the_tank_calibration(tmp_path, capsys):
+    import json
+
+    from analysis_synthetic import synthetic_history, write_run_folder
+    from fishfab.analysis import pick_from_run
+    from fishfab.dynamics import evaluate_batch
+    from fishfab.dynamics.parameters import TANK_PARAMETERS
+    from fishfab.runs import manifest_path
+
+    run = tmp_path / "evo"
+    write_run_folder(run, synthetic_history(replicates=2, generations=2, pop=8, stuck=()))
+    manifest = json.loads(manifest_path(run).read_text(encoding="utf-8"))
+    manifest["config"]["calibration"] = "tank"
+    manifest_path(run).write_text(json.dumps(manifest), encoding="utf-8")
+    out = tmp_path / "sw"
+    assert main(["sweep", "--run", str(run), "--pick", "max-speed", "--param", "pwr", "--points", "3",
+                 "--duration", str(DURATION_S), "--out", str(out)]) == 0
+    assert "(tank calibration)" in capsys.readouterr().out
+    table = pd.read_csv(out / "sweep_evo_max-speed_pwr.csv")
+    assert set(table["calibration"]) == {"tank"}
+    g = table[list(GENE_NAMES)].to_numpy()
+    np.testing.assert_allclose(table["speed_m_s"], evaluate_batch(g, duration_s=DURATION_S,
+                                                                  params=TANK_PARAMETERS).speed_m_s, rtol=1e-12)
+    d = pick_from_run(run, "max-speed")
+    np.testing.assert_allclose(table["frequency_hz"], d.frequency_hz)
+    assert main(["sweep", "--run", str(run), "--pick", "max-speed", "--param", "pwr", "--calibration", "paper",
+                 "--out", str(tmp_path / "sw2")]) == 2
+    assert "evolved with the tank calibration" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="paper, tank"):
+        run_sweeps(get_design("best_speed"), ["pwr"], points=2, duration_s=DURATION_S, calibration="lab")

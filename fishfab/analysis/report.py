@@ -58,6 +58,7 @@ def summary(a) -> dict:
         "fishfab_version": __version__,
         "run_fishfab_version": a.manifest.get("fishfab_version") if a.manifest else None,
         "run_config": cfg,
+        "calibration": a.calibration,
         "counts": {
             "replicates": int(df["replicate"].nunique()),
             "generations_max": int(df["generation"].max()),
@@ -147,6 +148,12 @@ def markdown(s: dict, figures: list[str]) -> str:
              f"fishfab {s['fishfab_version']}; {c['replicates']} replicates, up to {c['generations_max']} generations, "
              f"{c['evaluated']} evaluated individuals ({c['feasible']} feasible, {c['infeasible']} infeasible, "
              f"{c['diverged']} diverged).", "",
+             f"Model calibration: {s.get('calibration', 'paper')} ("
+             + ("coefficients fitted to the paper's simulated speeds; the comparisons below are with its simulated "
+                "results" if s.get("calibration", "paper") == "paper" else
+                "coefficients fitted to the paper's water-tank speeds; the paper's figures quoted below come from its "
+                "simulator, so expect lower speeds here")
+             + ", docs/model.md section 7).", "",
              f"Pareto-optimal individuals (every replicate's final front, pooled): {c['pareto_optimal']}, of which "
              f"{c['pooled_non_dominated']} are not dominated by another replicate's.", ""]
     lines += ["## Clusters (fig. 9)", ""]

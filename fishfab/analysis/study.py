@@ -47,6 +47,12 @@ class RunAnalysis:
     snapshot_generations: list = field(default_factory=list)  # its generations shown
     notes: list = field(default_factory=list)  # anything the analysis could not do, in words
 
+    @property
+    def calibration(self) -> str:
+        """The model calibration the run was evolved with ("paper" or "tank"); runs from before the
+        setting, and in-memory tables without a manifest, used "paper"."""
+        return str((self.manifest or {}).get("config", {}).get("calibration", "paper"))
+
 
 def analyze_history(df: pd.DataFrame, manifest: dict | None = None, run: str = "history",
                     max_power_w: float | None = None, example_replicate: int | None = None) -> RunAnalysis:

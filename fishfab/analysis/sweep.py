@@ -107,19 +107,25 @@ def sweep_genes(design: Design, param: str, values) -> np.ndarray:
     return genes
 
 
-def run_sweeps(design: Design, params, points: int = DEFAULT_POINTS, duration_s: float = 10.0) -> dict[str, Sweep]:
-    """Return {param: Sweep} for each param, all grids simulated in one evaluate_batch call.
+def run_sweeps(design: Design, params, points: int = DEFAULT_POINTS, duration_s: float = 10.0,
+               calibration: str = "paper") -> dict[str, Sweep]:
+    """Return {param: Sweep} for each param, all grids simulated in one evaluate_batch call with the
+    model calibration `calibration` (fishfab.dynamics.parameters.CALIBRATIONS).
 
     Each grid is sweep_values(param, points) plus the design's own value (points + 1 values unless
     the design's value is already a grid point).
     """
     from ..dynamics import evaluate_batch
+    from ..dynamics.parameters import CALIBRATIONS
+
+    if calibration not in CALIBRATIONS:
+        raise ValueError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got {calibration!r}")
 
     params = list(dict.fromkeys(params))
     grids = {p: np.union1d(sweep_values(p, points), [getattr(design, SWEEP_PARAMS[p])]) for p in params}
     blocks = [sweep_genes(design, p, grids[p]) for p in params]
     genes = np.vstack(blocks)
-    res = evaluate_batch(genes, duration_s=duration_s)
+    res = evaluate_batch(genes, duration_s=duration_s, params=CALIBRATIONS[calibration])
     speed = np.asarray(res.speed_m_s, float)
     power = np.asarray(res.power_w, float)
     diverged = np.asarray(res.diverged, bool)

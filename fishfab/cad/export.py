@@ -14,11 +14,9 @@ mold_top.3mf/.step, mold_bottom.3mf/.step, design.json, preview.png.
 
 from __future__ import annotations
 
-import dataclasses
-
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .. import __version__, units
@@ -84,20 +82,24 @@ def predict(design: Design, printed_spring_nm_per_rad: float | None = None) -> P
     """Return the simulator's speed and power for design, or a Prediction saying why there is none.
 
     The tank speed is simulated with printed_spring_nm_per_rad [N·m/rad] (the K_s the printed core
-    gives) when given, else with the design's own K_s."""
+    gives) when given, else with the design's own K_s. A failed tank simulation leaves the model
+    prediction and says why in the note."""
     try:
         from ..dynamics import simulate
+        from ..dynamics.parameters import TANK_PARAMETERS
     except (ImportError, AttributeError):
         return Prediction(None, None, "the simulator (fishfab.dynamics.simulate) is not available in this install")
     try:
-        from ..dynamics.parameters import TANK_PARAMETERS
         res = simulate(design)
-        printed = design if printed_spring_nm_per_rad is None else dataclasses.replace(
-            design, spring_nm_per_rad=float(printed_spring_nm_per_rad))
-        tank = simulate(printed, params=TANK_PARAMETERS)
     except SimulationError as exc:
         return Prediction(None, None, f"simulation failed: {exc}")
-    return Prediction(float(res.speed_m_s), float(res.power_w), tank_speed_m_s=float(tank.speed_m_s))
+    printed = design if printed_spring_nm_per_rad is None else replace(
+        design, spring_nm_per_rad=float(printed_spring_nm_per_rad))
+    try:
+        tank = float(simulate(printed, params=TANK_PARAMETERS).speed_m_s)
+    except SimulationError as exc:
+        return Prediction(float(res.speed_m_s), float(res.power_w), f"tank-calibration simulation failed: {exc}")
+    return Prediction(float(res.speed_m_s), float(res.power_w), tank_speed_m_s=tank)
 
 
 def check_design(design: Design) -> list[str]:

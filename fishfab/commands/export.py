@@ -23,7 +23,10 @@ def register(subparsers) -> None:
     add_design_arguments(p, required=False)
     p.add_argument("--run", metavar="RUN_DIR", help="pick the design from an evolution run folder (with --pick)")
     p.add_argument("--pick", metavar="PICK", help=f"which design of the run's front: {', '.join(PICKS)}")
-    p.add_argument("--calibration", metavar="FILE", help="calibration JSON (default: the packaged one)")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="material (bench) calibration JSON from `fishfab calibrate` (default: the packaged one); "
+                        "not the model coefficients of `simulate --calibration`: export reports both the default "
+                        "model's speed and the tank calibration's")
     p.add_argument("--out", metavar="DIR", help="output folder (default build/NAME/)")
     p.add_argument("--layer", type=float, metavar="UM", help="printer layer thickness [µm] (default 30)")
     p.add_argument("--mount", metavar="FILE", help="fin-mount geometry JSON (default: fishfab/data/actuator_mount.json)")
@@ -68,7 +71,8 @@ def _summary(plan, paths, seconds) -> str:
         f"status            {res.status}",
     ]
     if pr.speed_m_s is not None:
-        lines.append(f"predicted         {units.m_s_to_cm_s(pr.speed_m_s):.3g} cm/s (model as calibrated to the paper's "
+        lines.append(f"predicted         {units.m_s_to_cm_s(pr.speed_m_s):.3g} cm/s for the design as asked "
+                     f"(K_s {units.nm_to_unm(res.spring_nm_per_rad):.4g} µN·m/rad; model calibrated to the paper's "
                      f"simulation), {units.w_to_mw(pr.power_w):.3g} mW")
         if pr.tank_speed_m_s is not None:
             lines.append(f"expected in tank  {units.m_s_to_cm_s(pr.tank_speed_m_s):.3g} cm/s for the fin as printed "

@@ -24,6 +24,9 @@ def register(subparsers) -> None:
     p.add_argument("--pick", metavar="PICK",
                    help="max-speed, min-power, knee, cluster=energy, cluster=speed or cluster=local-optimum")
     p.add_argument("--param", required=True, choices=PARAM_CHOICES, help="gene to sweep")
+    p.add_argument("--calibration", choices=("paper", "tank"), default=None,
+                   help="model coefficients: paper (default) or tank (docs/model.md section 7); with --run, the "
+                        "run's own calibration unless given (and then it must agree)")
     p.add_argument("--points", type=int, default=41, metavar="N", help="grid points per gene (default 41)")
     p.add_argument("--duration", type=float, default=10.0, metavar="S",
                    help="simulated seconds per point; speed is averaged over the second half (default 10)")
@@ -60,7 +63,15 @@ def run(args) -> int:
     design = _design(args)
     params = {"control": CONTROL_PARAMS, "morphology": MORPHOLOGY_PARAMS, "all": tuple(SWEEP_PARAMS)}.get(
         args.param, (args.param,))
-    sweeps = run_sweeps(design, params, points=args.points, duration_s=args.duration)
+    calibration = args.calibration or "paper"
+    if args.run:
+        from ..runs import run_calibration
+        used = run_calibration(args.run)
+        if args.calibration is not None and args.calibration != used:
+            raise FishfabError(f"--calibration {args.calibration}: run folder {args.run} was evolved with the "
+                               f"{used} calibration; drop --calibration or give {used}")
+        calibration = used
+    sweeps = run_sweeps(design, params, points=args.points, duration_s=args.duration, calibration=calibration)
     stem = f"sweep_{design.label}_{args.param}"
     out = Path(args.out)
     with staged_directory(out) as stage:
@@ -70,6 +81,7 @@ def run(args) -> int:
         table = pd.concat(frames, ignore_index=True)
         table["speed_cm_s"] = units.m_s_to_cm_s(table["speed_m_s"])
         table["power_mw"] = units.w_to_mw(table["power_w"])
+        table["calibration"] = calibration
         table.to_csv(stage / f"{stem}.csv", index=False)
         save_figure(plot_sweeps({design.label: sweeps}), stage / f"{stem}.png")
     from ..plots.analysis import SWEEP_AXES
@@ -84,7 +96,7 @@ def run(args) -> int:
             best = (f"speed {units.m_s_to_cm_s(m['min_speed_m_s']):.3g} to {units.m_s_to_cm_s(m['max_speed_m_s']):.3g} "
                     f"cm/s; at the design ({conv(m['design_value']):.4g}{unit}) "
                     f"{units.m_s_to_cm_s(m['design_speed_m_s']):.3g} cm/s, fastest at {conv(m['best_value']):.4g}{unit}")
-        print(f"{design.label} {p}: {m['points']} points, {best}; {m['infeasible']} infeasible, "
-              f"{m['diverged']} diverged")
+        print(f"{design.label} {p} ({calibration} calibration): {m['points']} points, {best}; "
+              f"{m['infeasible']} infeasible, {m['diverged']} diverged")
     print(f"wrote {out / (stem + '.csv')} and {out / (stem + '.png')}")
     return 0

@@ -52,6 +52,7 @@ class SimulationResult:
     base_angle_rad: np.ndarray | None = None
     joints_m: np.ndarray | None = None
     velocity_m_s: np.ndarray | None = None  # (n, 2) body centre-of-mass velocity [m/s], when recorded
+    calibration: str = "paper"  # name of the model coefficients (parameters.CALIBRATIONS), or "custom"
 
 
 @dataclass(frozen=True)
@@ -145,8 +146,11 @@ def simulate(design: Design, duration_s: float = 10.0, dt_s: float | None = None
         t, qs, vs = rec
         extra = dict(t_s=t, com_m=qs[:, :2].copy(), heading_rad=qs[:, 2].copy(), base_angle_rad=qs[:, 3].copy(),
                      joints_m=np.array([joint_positions(qi, prow) for qi in qs]), velocity_m_s=vs[:, :2].copy())
+    from .parameters import CALIBRATIONS
+    calibration = next((k for k, v in CALIBRATIONS.items() if v == params), "custom")
     return SimulationResult(design=design, speed_m_s=float(speed), power_w=float(power), duration_s=float(duration_s),
-                            solver="reference" if reference else "fast", dt_s=used_dt, **extra)
+                            solver="reference" if reference else "fast", dt_s=used_dt, calibration=calibration,
+                            **extra)
 
 
 _parallel_lock = threading.Lock()

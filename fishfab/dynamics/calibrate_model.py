@@ -35,6 +35,12 @@ PRIOR = {
     "centering_stiffness_nm_per_rad": (2e-4, 2e-5, 1e-3),  # centering magnet
     "fin_damping_ratio": (0.1, 0.02, 2.0),  # first-mode damping ratio of the printed fin
 }
+#: The paper's section 3 claims as fit penalties: the best-speed fin at PWR 0.1 slower than this
+#: [m/s] (2 cm/s with a 10 % margin), and at PWR 0.9 faster than at 0.5 by less than this factor
+#: (10 % with a margin).
+CLAIM_PWR01_MAX_M_S = 0.018
+CLAIM_GAIN_MAX = 1.08
+
 #: What a calibration is fitted to: the paper's Table 3 "simulation" column (default) or its
 #: "measured" (water tank) column.
 TARGETS = ("simulated", "measured")
@@ -88,8 +94,8 @@ def residuals(x, names=FIT_DESIGNS, base: ModelParameters = DEFAULT_PARAMETERS, 
     s = _speeds(params, names, dt_s)
     r = list(np.log(np.where(np.isfinite(s) & (s > 0), s, 1e-6) / target))
     c = claim_speeds(params, dt_s)
-    r.append(max(0.0, math.log(max(c[0.1], 1e-9) / 0.018)))  # PWR 0.1 below 2 cm/s (with margin)
-    r.append(max(0.0, math.log(max(c[0.9], 1e-9) / (1.08 * c[0.5]))))  # < 10 % gain 0.5 -> 0.9
+    r.append(max(0.0, math.log(max(c[0.1], 1e-9) / CLAIM_PWR01_MAX_M_S)))  # PWR 0.1 below 2 cm/s
+    r.append(max(0.0, math.log(max(c[0.9], 1e-9) / (CLAIM_GAIN_MAX * c[0.5]))))  # < 10 % gain 0.5 -> 0.9
     r.append(max(0.0, math.log(max(c[0.1], 1e-9) / c[0.5])))  # rises from 0.1 to 0.5
     for k, v in zip(CALIBRATED, x):
         r.append(PRIOR_WEIGHT * (v - math.log(PRIOR[k][0])))

@@ -1,6 +1,6 @@
 """Why the paper's *simulated* Table 3 speeds are out of this model's reach (docs/model.md, section 7.2).
 
-A research script: `python -m fishfab.dynamics.calibration_limits` (about 10 minutes on 2 cores)
+A research script: `python -m fishfab.dynamics.calibration_limits` (5-10 minutes on 2 cores)
 re-runs the studies behind section 7.2 and prints their tables. It widens the model in ways the
 shipped kernels allow without recompiling, by editing the per-design kernel rows:
 
@@ -25,21 +25,19 @@ from scipy.optimize import least_squares
 
 from ..designs import NAMED_DESIGNS
 from . import fast
-from .calibrate_model import target_speeds
-from .parameters import DEFAULT_PARAMETERS, I_CA, I_CJ, I_HEIGHT, I_IEFF, I_IMAG, I_KJ, I_LEN, derived_parameters
+from .calibrate_model import CLAIM_GAIN_MAX, CLAIM_PWR01_MAX_M_S, PRIOR, target_speeds
+from .parameters import CALIBRATED, DEFAULT_PARAMETERS, I_CA, I_CJ, I_HEIGHT, I_IEFF, I_IMAG, I_KJ, I_LEN, derived_parameters
 
 #: The four Table 2 designs, then the best-speed fin at PWR 0.1, 0.5, 0.9 (the section 3 claims).
 NAMES = tuple(NAMED_DESIGNS)
 #: Reference fin size [m] of the actuator-damping scaling (the best-speed fin).
 REF_HEIGHT_M, REF_LENGTH_M = 0.01, 0.038
 
-#: Coefficient -> (ModelParameters field or row knob, lower bound, upper bound) [SI or -].
+#: Coefficient -> (lower bound, upper bound) [SI or -]: the four calibrated ones within the
+#: calibration's own plausible ranges (calibrate_model.PRIOR), then the widening knobs.
 KNOBS = {
-    "drag_coefficient": (0.05, 8.0),
-    "actuator_damping_nms": (1e-7, 3e-4),
-    "centering_stiffness_nm_per_rad": (2e-5, 2e-3),
-    "fin_damping_ratio": (0.02, 3.0),
-    "max_torque_nm": (3e-4, 1.5e-3),
+    **{k: PRIOR[k][1:] for k in CALIBRATED},
+    "max_torque_nm": (3e-4, 1.5e-3),  # 'roughly 500 µN m' (paper section 2.1), ±a factor 2-3
     "inertia_scale": (0.3, 5.0),
     "stiffness_scale": (0.3, 100.0),
 }
@@ -82,8 +80,8 @@ def _residuals(z, free, fixed, damping_exponents, target):
     s = speeds(values, damping_exponents)
     s = np.where(np.isfinite(s) & (s > 0), s, 1e-6)
     r = list(np.log(s[:4] / target))
-    r.append(5 * max(0.0, math.log(s[4] / 0.018)))  # PWR 0.1 slower than 2 cm/s
-    r.append(5 * max(0.0, math.log(s[6] / (1.08 * s[5]))))  # < 10 % gain from 0.5 to 0.9
+    r.append(5 * max(0.0, math.log(s[4] / CLAIM_PWR01_MAX_M_S)))  # PWR 0.1 slower than 2 cm/s
+    r.append(5 * max(0.0, math.log(s[6] / (CLAIM_GAIN_MAX * s[5]))))  # < 10 % gain from 0.5 to 0.9
     r.append(5 * max(0.0, math.log(s[4] / s[5])))  # rises from 0.1 to 0.5
     return np.array(r)
 
@@ -124,7 +122,7 @@ def _line(tag, s):
 
 
 def main() -> None:  # pragma: no cover - a research script, exercised by hand
-    base4 = ["drag_coefficient", "actuator_damping_nms", "centering_stiffness_nm_per_rad", "fin_damping_ratio"]
+    base4 = list(CALIBRATED)
     print("speeds in cm/s: best_speed best_energy dominated hand_chosen (paper 8.6 2.2 3.2 2.7)")
     for tag, free, expo in (("4 coefficients, constant c_a", base4, (0.0, 0.0)),
                             ("4 coefficients, c_a ~ d^2 L^3", base4, (2.0, 3.0)),
