@@ -32,6 +32,50 @@ def test_fast_path_agrees_with_reference_within_one_percent(name):
     assert fast_speed == pytest.approx(ref_speed, rel=0.01)
 
 
+#: The designs the old default step (min(3.3 ms, stroke time / 8), BDF2) got most wrong in a random
+#: check of 256 feasible designs (docs/model.md, section 8): narrow, stiff fins at low PWR, 3-4 % off.
+#: Genes (SI): random_feasible_genes(128, seed=1)[45], (128, seed=2)[11], (128, seed=1)[28].
+NARROW_STIFF_LOW_PWR = {
+    "seed1_45": (4.87326, 0.253186, 0.0284134, 0.00338541, 0.00921689),
+    "seed2_11": (1.55347, 0.108825, 0.034824, 0.00410368, 0.00579265),
+    "seed1_28": (4.73984, 0.414446, 0.0326566, 0.00365399, 0.0166622),
+}
+
+
+@pytest.mark.parametrize("name", list(NARROW_STIFF_LOW_PWR))
+def test_default_step_is_accurate_for_narrow_stiff_low_pwr_fins(name):
+    from fishfab.dynamics import reference
+    prow = derived_parameters(np.array(NARROW_STIFF_LOW_PWR[name]))
+    n, h = fast.default_steps(prow, 10.0)
+    s1, d1 = fast.speeds_serial(prow, h, n)
+    s2, d2 = fast.speeds_serial(prow, h / 2, 2 * n)
+    ref = reference.speed_m_s(prow[0], 10.0)
+    assert not d1.any() and not d2.any() and ref > 1e-2  # swimmers (1.6-3.3 cm/s), not numerical residue
+    assert s1[0] == pytest.approx(ref, rel=0.01)
+    assert s2[0] == pytest.approx(s1[0], rel=0.01)
+
+
+def test_default_step_resolves_a_ringing_fin():
+    """With an underdamped first fin mode (ζ1 = 0.167 instead of the calibrated 1.24) the default step
+    resolves the ringing (h ω1 √(1 − ζ1²) = RING_STEP_RAD) and the fast path stays within 1 % of the
+    reference; the overdamped default calibration gets no such limit. At the old step (0.9 ms -> 3.3 ms)
+    this design was 2.4 % off."""
+    from fishfab.dynamics import reference
+    genes = np.array([2.454769, 0.103563, 0.03368, 0.003752, 0.004002])
+    ringing = DEFAULT_PARAMETERS.with_values(fin_damping_ratio=0.167)
+    prow = derived_parameters(genes, ringing)
+    w1, zeta = fast.fin_first_mode(prow)
+    assert zeta[0] == pytest.approx(0.167)
+    h = fast.default_step_s(prow)
+    assert h[0] * w1[0] * np.sqrt(1 - zeta[0] ** 2) == pytest.approx(fast.RING_STEP_RAD)
+    calibrated = derived_parameters(genes)
+    assert fast.fin_first_mode(calibrated)[1][0] > 1 and fast.default_step_s(calibrated)[0] > 3 * h[0]
+    n, hh = fast.default_steps(prow, 10.0)
+    s1, d1 = fast.speeds_serial(prow, hh, n)
+    assert not d1.any()
+    assert s1[0] == pytest.approx(reference.speed_m_s(prow[0], 10.0), rel=0.01)
+
+
 def test_halving_the_step_changes_speed_by_less_than_one_percent():
     genes = np.array(list(SPREAD.values()) + [d.genes() for d in NAMED_DESIGNS.values()]
                      + [(5.0, 0.5, 0.03, 0.005, 5e-5), (0.1, 0.1, 0.04, 0.013, 0.1)])
@@ -111,3 +155,30 @@ def test_power_of_the_named_designs_is_p_max_times_pwr():
     for d in NAMED_DESIGNS.values():
         assert simulate(d, duration_s=0.5).power_w == pytest.approx(0.24 * d.pwr)
     assert simulate(get_design("best_speed"), duration_s=0.5).power_w == pytest.approx(0.120, abs=0.010)
+
+
+def test_step_check_caches_the_reference_and_reports_the_default_step_errors(tmp_path, monkeypatch, capsys):
+    from fishfab.dynamics import reference, step_check
+    genes = random_feasible_genes(2, seed=7)
+    cache = tmp_path / "ref_seed7_n2.npz"
+    ref = step_check.reference_speeds(genes, duration_s=0.6, cache=cache, progress=False)
+    assert ref[1] == reference.speed_m_s(derived_parameters(genes[1])[0], 0.6)
+    with np.load(cache) as z:  # independent reader of the cache file
+        assert np.array_equal(z["genes"], genes) and np.array_equal(z["speed_m_s"], ref)
+
+    def solve_again(_args):
+        raise AssertionError("reference solved again")
+    monkeypatch.setattr(step_check, "_reference_speed", solve_again)
+    assert np.array_equal(step_check.reference_speeds(genes, duration_s=0.6, cache=cache, progress=False), ref)
+    with pytest.raises(AssertionError, match="solved again"):  # other parameters: the cache is not reused
+        step_check.reference_speeds(genes, DEFAULT_PARAMETERS.with_values(fin_damping_ratio=0.5), 0.6, cache,
+                                    progress=False)
+    err, half, h = step_check.step_errors(genes, ref, duration_s=0.6)
+    fast_speed = evaluate_batch(genes, duration_s=0.6, parallel=False).speed_m_s
+    assert np.allclose(err, fast_speed / ref - 1, rtol=0, atol=1e-12)
+    assert np.array_equal(h, fast.default_steps(derived_parameters(genes), 0.6)[1])
+    s = step_check.summary(err, half)
+    assert s["designs"] == 2 and s["max_error"] == pytest.approx(np.max(np.abs(err)))
+    assert s["max_halving"] == pytest.approx(np.max(np.abs(half)))
+    assert step_check.main(["--n", "2", "--seeds", "7", "--duration", "0.6", "--cache", str(tmp_path)]) == 0
+    assert f"seed 7: 2 designs, |error| max {100 * s['max_error']:.2f} %" in capsys.readouterr().out

@@ -17,8 +17,9 @@ def register(subparsers) -> None:
     add_design_arguments(p)
     p.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time [s] (default 10)")
     p.add_argument("--dt", type=float, default=None, metavar="S",
-                   help="fixed step of the fast solver [s], at most 0.01 (default: 0.0033, or stroke time / 8 "
-                        "for small fins whose stop-to-stop stroke is shorter); ignored with --reference")
+                   help="fixed step of the fast solver [s], at most 0.01 (default: 0.0033, or stroke time / 12 "
+                        "for small fins whose stop-to-stop stroke is shorter, or less for a fin whose first mode "
+                        "rings; see docs/model.md, section 8); ignored with --reference")
     p.add_argument("--reference", action="store_true",
                    help="use the scipy Radau reference solver (seconds per run) instead of the fast path")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")

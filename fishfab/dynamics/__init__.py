@@ -101,7 +101,7 @@ def simulate(design: Design, duration_s: float = 10.0, dt_s: float | None = None
              mirror: bool = False) -> SimulationResult:
     """Return the SimulationResult of one design swum from rest for duration_s [s].
 
-    dt_s is the fast path's step [s] (default fast.DEFAULT_DT_S); reference=True uses the scipy Radau
+    dt_s is the fast path's step [s] (default fast.default_step_s); reference=True uses the scipy Radau
     reference instead. mirror=True inverts the drive pulse (model check). Table 1 is not enforced
     (callers validate); non-physical genes raise DesignError; a diverging run raises SimulationError.
     """
