@@ -82,10 +82,10 @@ DEFAULT_PARAMETERS = ModelParameters()
 #: `python -m fishfab.dynamics.calibrate_model --target measured`, everything else unchanged.
 #: Use it to predict what a printed fin swims in the tank: `fishfab simulate --calibration tank`.
 TANK_PARAMETERS = DEFAULT_PARAMETERS.with_values(
-    drag_coefficient=7.29,  # C_D S = 21.9 cm²
-    actuator_damping_nms=5.93e-6,
-    centering_stiffness_nm_per_rad=8.56e-5,
-    fin_damping_ratio=0.167,
+    drag_coefficient=7.43,  # C_D S = 22.3 cm²
+    actuator_damping_nms=6.18e-6,
+    centering_stiffness_nm_per_rad=8.70e-5,
+    fin_damping_ratio=0.169,
 )
 
 #: Named calibrations: "paper" (the default; fitted to the paper's simulated speeds, what the
