@@ -47,7 +47,7 @@ SPRING_INDEX = designs.GENE_NAMES.index("spring_nm_per_rad")
 
 
 #: Configuration keys newer than the first run-folder format, with the value runs without them used.
-OPTIONAL_CONFIG_KEYS = {"calibration": "paper"}
+OPTIONAL_CONFIG_KEYS = {"calibration": runs.LEGACY_CALIBRATION}
 
 
 @dataclass(frozen=True)
@@ -140,7 +140,7 @@ class FinProblem(Problem):
 
     #: Class default, so a problem unpickled from a checkpoint written before this attribute existed
     #: (those runs all used the paper calibration) still has it.
-    calibration = "paper"
+    calibration = runs.LEGACY_CALIBRATION
 
     def __init__(self, spring_scale: str = "linear", duration_s: float = 10.0, dt_s: float | None = None,
                  diverged_penalty_m: float = 1.0, evaluate=None, calibration: str = "paper"):
@@ -155,9 +155,8 @@ class FinProblem(Problem):
         self.dt_s = dt_s
         self.diverged_penalty_m = float(diverged_penalty_m)
         self.evaluate_fn = evaluate  # None = fishfab.dynamics.evaluate_batch, looked up at call time
-        from .dynamics.parameters import CALIBRATIONS
-        if calibration not in CALIBRATIONS:
-            raise FishfabError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got {calibration!r}")
+        from .dynamics.parameters import calibration_parameters
+        calibration_parameters(calibration)  # refuses an unknown name, naming the known ones
         if evaluate is not None and calibration != "paper":
             raise FishfabError(f"calibration {calibration!r} applies to fishfab's own simulator; a replacement "
                                "evaluate function brings its own coefficients (leave calibration at 'paper')")
@@ -184,9 +183,9 @@ class FinProblem(Problem):
         """Return (speed [m/s], power [W], diverged) arrays for SI genes (n, 5), in one batched call."""
         if self.evaluate_fn is None:
             from .dynamics import evaluate_batch
-            from .dynamics.parameters import CALIBRATIONS
+            from .dynamics.parameters import calibration_parameters
             result = evaluate_batch(genes, duration_s=self.duration_s, dt_s=self.dt_s,
-                                    params=CALIBRATIONS[self.calibration])
+                                    params=calibration_parameters(self.calibration))
         else:  # a replacement simulator (tests, research) brings its own coefficients
             result = self.evaluate_fn(genes, duration_s=self.duration_s, dt_s=self.dt_s)
         speed = np.asarray(result.speed_m_s, dtype=float).reshape(-1)

@@ -339,7 +339,16 @@ def remove_temporaries(run_dir) -> list[Path]:
     return removed
 
 
+#: The model calibration of run folders written before the setting existed.
+LEGACY_CALIBRATION = "paper"
+
+
+def manifest_calibration(manifest: dict | None) -> str:
+    """Return the model calibration ("paper" or "tank", fishfab.dynamics.parameters.CALIBRATIONS) of a
+    run manifest; manifests without it (older runs, in-memory tables) used LEGACY_CALIBRATION."""
+    return str((manifest or {}).get("config", {}).get("calibration", LEGACY_CALIBRATION))
+
+
 def run_calibration(run_dir) -> str:
-    """Return the model calibration ("paper" or "tank", fishfab.dynamics.parameters.CALIBRATIONS) a run
-    folder was evolved with; runs written before the setting existed used "paper"."""
-    return str(load_manifest(run_dir).get("config", {}).get("calibration", "paper"))
+    """Return the model calibration a run folder was evolved with (see manifest_calibration)."""
+    return manifest_calibration(load_manifest(run_dir))

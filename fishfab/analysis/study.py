@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FishfabError
+from ..runs import manifest_calibration
 from .clusters import Clusters, cluster_front
 from .history import check_history, load_run, usable
 from .hypervolume import convergence, hypervolume_by_generation, reference_point
@@ -51,7 +52,7 @@ class RunAnalysis:
     def calibration(self) -> str:
         """The model calibration the run was evolved with ("paper" or "tank"); runs from before the
         setting, and in-memory tables without a manifest, used "paper"."""
-        return str((self.manifest or {}).get("config", {}).get("calibration", "paper"))
+        return manifest_calibration(self.manifest)
 
 
 def analyze_history(df: pd.DataFrame, manifest: dict | None = None, run: str = "history",

@@ -116,16 +116,15 @@ def run_sweeps(design: Design, params, points: int = DEFAULT_POINTS, duration_s:
     the design's value is already a grid point).
     """
     from ..dynamics import evaluate_batch
-    from ..dynamics.parameters import CALIBRATIONS
+    from ..dynamics.parameters import calibration_parameters
 
-    if calibration not in CALIBRATIONS:
-        raise ValueError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got {calibration!r}")
+    model = calibration_parameters(calibration)  # DesignError (a ValueError) for an unknown name
 
     params = list(dict.fromkeys(params))
     grids = {p: np.union1d(sweep_values(p, points), [getattr(design, SWEEP_PARAMS[p])]) for p in params}
     blocks = [sweep_genes(design, p, grids[p]) for p in params]
     genes = np.vstack(blocks)
-    res = evaluate_batch(genes, duration_s=duration_s, params=CALIBRATIONS[calibration])
+    res = evaluate_batch(genes, duration_s=duration_s, params=model)
     speed = np.asarray(res.speed_m_s, float)
     power = np.asarray(res.power_w, float)
     diverged = np.asarray(res.diverged, bool)

@@ -86,6 +86,15 @@ def target_speeds(names, target: str = "simulated") -> np.ndarray:
     return np.array([getattr(PAPER_RESULTS[k], col) for k in names])
 
 
+def claim_residuals(c01: float, c05: float, c09: float) -> list[float]:
+    """Return the three section 3 claim penalties [-] (zero when a claim holds) of the best-speed fin's
+    speeds [m/s] at PWR 0.1, 0.5 and 0.9: slower than 2 cm/s at 0.1, less than 10 % gain from 0.5
+    to 0.9, rising from 0.1 to 0.5."""
+    return [max(0.0, math.log(max(c01, 1e-9) / CLAIM_PWR01_MAX_M_S)),
+            max(0.0, math.log(max(c09, 1e-9) / (CLAIM_GAIN_MAX * c05))),
+            max(0.0, math.log(max(c01, 1e-9) / c05))]
+
+
 def residuals(x, names=FIT_DESIGNS, base: ModelParameters = DEFAULT_PARAMETERS, dt_s: float | None = None,
               target: str = "simulated"):
     """Return the least-squares residual vector for log-coefficients x (order CALIBRATED)."""
@@ -94,9 +103,7 @@ def residuals(x, names=FIT_DESIGNS, base: ModelParameters = DEFAULT_PARAMETERS, 
     s = _speeds(params, names, dt_s)
     r = list(np.log(np.where(np.isfinite(s) & (s > 0), s, 1e-6) / target))
     c = claim_speeds(params, dt_s)
-    r.append(max(0.0, math.log(max(c[0.1], 1e-9) / CLAIM_PWR01_MAX_M_S)))  # PWR 0.1 below 2 cm/s
-    r.append(max(0.0, math.log(max(c[0.9], 1e-9) / (CLAIM_GAIN_MAX * c[0.5]))))  # < 10 % gain 0.5 -> 0.9
-    r.append(max(0.0, math.log(max(c[0.1], 1e-9) / c[0.5])))  # rises from 0.1 to 0.5
+    r += claim_residuals(c[0.1], c[0.5], c[0.9])
     for k, v in zip(CALIBRATED, x):
         r.append(PRIOR_WEIGHT * (v - math.log(PRIOR[k][0])))
     return np.array(r)

@@ -25,7 +25,7 @@ from scipy.optimize import least_squares
 
 from ..designs import NAMED_DESIGNS
 from . import fast
-from .calibrate_model import CLAIM_GAIN_MAX, CLAIM_PWR01_MAX_M_S, PRIOR, target_speeds
+from .calibrate_model import PRIOR, claim_residuals, target_speeds
 from .parameters import CALIBRATED, DEFAULT_PARAMETERS, I_CA, I_CJ, I_HEIGHT, I_IEFF, I_IMAG, I_KJ, I_LEN, derived_parameters
 
 #: The four Table 2 designs, then the best-speed fin at PWR 0.1, 0.5, 0.9 (the section 3 claims).
@@ -80,9 +80,7 @@ def _residuals(z, free, fixed, damping_exponents, target):
     s = speeds(values, damping_exponents)
     s = np.where(np.isfinite(s) & (s > 0), s, 1e-6)
     r = list(np.log(s[:4] / target))
-    r.append(5 * max(0.0, math.log(s[4] / CLAIM_PWR01_MAX_M_S)))  # PWR 0.1 slower than 2 cm/s
-    r.append(5 * max(0.0, math.log(s[6] / (CLAIM_GAIN_MAX * s[5]))))  # < 10 % gain from 0.5 to 0.9
-    r.append(5 * max(0.0, math.log(s[4] / s[5])))  # rises from 0.1 to 0.5
+    r += [5.0 * c for c in claim_residuals(s[4], s[5], s[6])]  # the section 3 claims, weighted up
     return np.array(r)
 
 

@@ -92,6 +92,15 @@ TANK_PARAMETERS = DEFAULT_PARAMETERS.with_values(
 #: evolution study uses) and "tank" (fitted to its water-tank measurements).
 CALIBRATIONS = {"paper": DEFAULT_PARAMETERS, "tank": TANK_PARAMETERS}
 
+
+def calibration_parameters(name: str) -> ModelParameters:
+    """Return the ModelParameters of a named calibration; DesignError (a ValueError) names the known ones."""
+    try:
+        return CALIBRATIONS[name]
+    except (KeyError, TypeError):
+        from ..errors import DesignError
+        raise DesignError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got {name!r}") from None
+
 #: Names of the calibrated coefficients, in the order calibrate_model.py fits them.
 CALIBRATED = ("drag_coefficient", "actuator_damping_nms", "centering_stiffness_nm_per_rad", "fin_damping_ratio")
 
