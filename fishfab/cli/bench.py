@@ -56,6 +56,8 @@ def run(args) -> int:
         print(f"  {fig['ms_per_eval']:.2f} ms CPU per 10-s evaluation (one core); runs end periodic after "
               f"{100 * fig['simulated_fraction']:.0f} % of the time on average ({fig['ms_per_eval_whole_run']:.2f} ms "
               f"integrated to the end)")
+        print(f"  {fig['assemblies_per_eval']:.0f} assemblies of the equations per evaluation "
+              f"({fig['us_per_assembly']:.2f} µs CPU each in this run; the cost free of the machine's load)")
         print(f"  {fig['evals_per_s']:.1f} evaluations/s on {out['threads']} threads")
         print(f"  {fig['speedup_vs_paper']:.0f}x faster than the paper's {PAPER_SECONDS_PER_EVAL:g} s per evaluation")
         if fig["max_rel_error_vs_reference"] is not None:

@@ -45,7 +45,8 @@ def simulator_fingerprint(config: EvolutionConfig, evaluate=None) -> str:
     problem = make_problem(replace(config, duration_s=min(config.duration_s, FINGERPRINT_DURATION_S)), evaluate)
     genes = np.vstack([d.genes() for d in designs.NAMED_DESIGNS.values()])
     speed, power, diverged = problem.simulate(genes)
-    # the fast path's periodic end acts only after seconds, which the short probe does not reach
+    # the fast path's periodic end acts only after seconds, which the short probe does not reach (its
+    # coarse steps and windows' stages are in the same settings)
     payload = np.concatenate([speed, power, diverged.astype(float), fast.periodic_settings()]).astype("<f8").tobytes()
     return runs.sha256_hex(payload)
 

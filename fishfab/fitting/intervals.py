@@ -26,6 +26,8 @@ LEVEL = 0.90
 #: Coefficient samples per prediction (the 5 % and 95 % quantiles of 128 samples move by about
 #: 1-2 % of the interval's width from seed to seed).
 N_SAMPLES = 128
+#: An interval of at most this many simulations (one design's N_SAMPLES) runs on one thread
+SERIAL_ROWS = 2 * N_SAMPLES
 #: Seed of the samples: a prediction is reproducible.
 SEED = 20240
 
@@ -67,8 +69,11 @@ def speed_interval(model: Model, genes, level: float = LEVEL, samples: int = N_S
         nan = np.full(n, np.nan)
         return SpeedInterval(nan, nan.copy(), np.zeros(n, dtype=int), 0, level)
     sets = coefficient_samples(model, samples, seed)
+    rows = samples * n
+    # one design's samples on one thread: the threaded kernel's first compilation (~5-9 s) would cost a
+    # first `fishfab simulate --model tank` more than the threads save it (~0.3 s)
     res = evaluate_batch(np.tile(g, (samples, 1)), duration_s=duration_s, dt_s=dt_s,
-                         params=[p for p in sets for _ in range(n)])
+                         params=[p for p in sets for _ in range(n)], parallel=None if rows > SERIAL_ROWS else False)
     s = np.asarray(res.speed_m_s, dtype=float).reshape(samples, n)
     q = [(1 - level) / 2, (1 + level) / 2]
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)

@@ -6,6 +6,7 @@ interface chosen by the ACTUATOR code in the parameter row (parameters.ACTUATOR_
         to after, e.g. a stop impact; hit 2: θ'' jumps, a pulse edge; hit 0: t1 reached)
     phase_start(p, t0, t1, θ, θ', pinned) -> phase     (the event-free stretch [t0, t1])
     phase_motion(p, phase, t) -> (θ, θ', θ'')          (closed form inside it; the reference's θ0(t))
+    calm(p, θ, θ', pinned, t) -> (r, t_change)        (how slowly the root moves now: fast.run's coarse steps)
     electrical_power_w(pwr, params) -> W
 
 A new variant adds its three kernels here, a branch in each dispatcher, a name in ACTUATOR_CODES
@@ -263,6 +264,25 @@ def actuator_impact(theta, t, freq, pwr, drive_sign, k_c, tau):
     return 0.0, (side if net * side > 0.0 else 0)
 
 
+@njit(cache=True)
+def coil_calm(theta, omega, pinned, t, freq, pwr, drive_sign, inertia, k_c, c_a, tau):
+    """Return (r [-], t_change [s]) for the coil at (θ [rad], θ' [rad/s], pinned) at time t [s]: r how
+    many times longer than a full-torque stroke the magnet's present motion takes, sqrt(τ_max / T) with
+    T = |τ_max s − k_c θ| + (√(k_c I_eff) + c_a)|θ'| [N·m] the net torque of the free motion with the
+    spring's and the damper's shares of its velocity counted in full (a moving magnet, even one creeping
+    against its damper, counts as a stroke: steps longer than the stroke rule's there were 0.4-1 % off);
+    inf while the magnet is held at a stop or at rest at its equilibrium; valid until t_change, the
+    next pulse edge."""
+    te = next_pulse_edge(t, freq, pwr) if pwr > 0.0 else np.inf
+    s = drive_sign * pulse(0.5 * (t + te), freq, pwr) if pwr > 0.0 else 0.0
+    if pinned != 0 and (tau * s - k_c * theta) * pinned > 0.0:
+        return np.inf, te
+    torque = abs(tau * s - k_c * theta) + (math.sqrt(k_c * inertia) + c_a) * abs(omega)
+    if not torque > 0.0:
+        return np.inf, te
+    return math.sqrt(tau / torque), te
+
+
 # ---------------------------------------------------------------------------------------------
 # Variant "sine" (code 1): a prescribed sinusoidal stroke θ0(t) = ±PWR θ_max sin(2π f t) (sign from
 # the row's drive sign), e.g. a servo or a position-controlled motor. It starts at full stroke rate
@@ -313,6 +333,21 @@ def advance(p, theta, omega, pinned, t0, t1, stop_at_edges):
     if hit == 1:
         om_after, pin = actuator_impact(th, t, freq, pwr, p[I_SIGN], p[I_KC], p[I_TAU])
     return t, th, om, om_after, pin, hit
+
+
+@njit(cache=True)
+def calm(p, theta, omega, pinned, t):
+    """Return (r [-], t_change [s]) for kernel row p with the root at (θ [rad], θ' [rad/s], pinned) at
+    time t [s]: r how many times longer than a full-torque stroke (stroke_time_s) the root's present
+    motion takes (1 for a stroke, inf while it is held still), valid until t_change (the next pulse
+    edge). The fast path's coarse steps (fast.run) use it: where the root moves r times more slowly,
+    a step r times longer resolves it as well. The sine stroke always moves: r = 1."""
+    if p[I_CLAMP_ACT] > 0.5:
+        return np.inf, np.inf
+    if p[I_ACTUATOR] == SINE:
+        return 1.0, np.inf
+    return coil_calm(theta, omega, pinned, t, p[I_FREQ], p[I_PWR], p[I_SIGN], p[I_IEFF], p[I_KC], p[I_CA],
+                     p[I_TAU])
 
 
 @njit(cache=True)

@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .actuator import advance
+from .actuator import advance, calm
 from .chain import _NS, FASTMATH, apply_clamps, assemble_fast, linear_diagonal, prescribe_actuator
 from .parameters import (
     I_CJ,
@@ -94,11 +94,27 @@ STEPS_PER_STROKE = 12.0
 #: the sub-steps of the ringing windows (RING_WINDOW) span at most this many radians of the ringing,
 #: h ω1 √(1 − ζ1²) <= RING_STEP_RAD: BDF's numerical damping of it (~(hω)³ per radian) then stays
 #: small against ζ1 (no windows for the overdamped fins of the default model, ζ1 = 1.24)
-RING_STEP_RAD = 0.2
+RING_STEP_RAD = 0.25
 #: Ringing windows: after an event (which is what excites the ringing: θ0' or θ0'' jumps), equal
 #: sub-steps resolve the first mode's ringing (h ω_d <= RING_STEP_RAD) for this many decay times
 #: 1/(ζ1 ω1) (amplitude e^-5 < 1 % by the end), then the steps grow back to whole steps; 0 turns them off
 RING_WINDOW = 5.0
+
+#: Coarse steps: where the root moves slowly (held at a stop, at rest, or swinging gently back under the
+#: centering spring; actuator.calm), a step may span several whole steps, up to this long [s] (the largest
+#: whole step of any fin: DEFAULT_DT_S); the stroke rule above then holds for the root's present motion
+#: (a root that moves r times more slowly than in a stroke gets steps up to r times longer)
+COARSE_DT_S = DEFAULT_DT_S
+
+#: ... in stages: (share of the window, sub-step multiple) each; the ringing's amplitude falls by e per
+#: decay time, and the error a sub-step leaves on it grows with the sub-step, so later stages of the
+#: window take longer sub-steps (κ for each, see bdf3_damping_factor); ((1, 1),): one stage of equal sub-steps
+RING_STAGES = ((1.5, 1), (1.5, 2), (2.0, 4))
+RING_STAGES_TOTAL = sum(s[0] for s in RING_STAGES)
+#: ... a later stage only where BDF3's damping of the ringing at its sub-step needs at most this
+#: correction κ (bdf3_damping_factor): beyond it (e.g. 0.8 rad per sub-step at ζ1 <= 0.15) BDF3 is close
+#: to unstable for the mode, and the stage keeps the sub-step of the one before
+RING_KAPPA_MAX = 1.6
 
 #: Periodic steady state: the drive is periodic (period T = 1/f) and the swimming settles onto a limit
 #: cycle; once the body's displacement over a whole period, measured every half period, has changed by
@@ -119,10 +135,11 @@ PERIODIC_MAX_RATIO = 0.9
 
 
 def periodic_settings() -> tuple[float, ...]:
-    """Return the periodic end's settings as numbers (what a short probe run cannot show of the fast
-    path: the run-folder fingerprint holds them)."""
+    """Return the settings of the periodic end, the coarse steps and the ringing windows' stages as
+    numbers (what a short probe run may not show of the fast path: the run-folder fingerprint holds them)."""
+    stages = tuple(float(x) for st in RING_STAGES for x in st)
     return (PERIODIC_TOL, float(PERIODIC_MIN_HALVES), PERIODIC_MAX_RATIO, float(PERIODIC_EXTRAPOLATE),
-            float(PERIODIC_MIN_STEPS))
+            float(PERIODIC_MIN_STEPS), COARSE_DT_S, RING_STEP_RAD, RING_WINDOW, RING_KAPPA_MAX) + stages
 
 #: Largest step [s] a caller may ask for (coarser steps cannot follow a stroke of ~50 ms)
 MAX_DT_S = 1.0e-2
@@ -190,7 +207,9 @@ def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, M, F, K, C, rhs
     n = q.shape[0]
     qt[3] = th_new
     vt[3] = om_new
-    assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, True)
+    # need_M as a runtime bool, not the literal True/False: numba compiles a kernel once per literal value
+    with_m = n > 0
+    assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, with_m)
     apply_clamps(p, M, F)
     for i in range(n):
         acc = 0.0
@@ -213,7 +232,7 @@ def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, M, F, K, C, rhs
             for i in range(n):
                 qt[i] = q[i]
                 vt[i] = v[i]
-            assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, False)
+            assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, not with_m)
             for i in range(n):
                 rhs[i] = mvh[i] + gam * (F[i] - K[i] * qh[i])
             if clamp_body:
@@ -239,7 +258,7 @@ def _impact(p, q, v, dv3, M, F, rhs, P, VP, AB, chi, chid, S):
     the free velocities change by −M_rr⁻¹ M_r3 dv3 (generalized momentum of the free coordinates
     is conserved through the impact)."""
     n = q.shape[0]
-    assemble_fast(q, v, p, M, F, P, VP, AB, chi, chid, S)
+    assemble_fast(q, v, p, M, F, P, VP, AB, chi, chid, S, n > 0)  # (a runtime bool, see _implicit_step)
     apply_clamps(p, M, F)
     for i in range(n):
         rhs[i] = 0.0
@@ -296,6 +315,51 @@ def _ring_substeps(h, w1, zeta):
     return max(1, int(math.ceil(h * w1 * math.sqrt(wd2) / RING_STEP_RAD - 1e-9)))
 
 
+@njit(cache=True)
+def _ring_stage_table(h, k, w1, zeta):
+    """Return the stages of a ringing window for whole steps h [s] cut into k sub-steps at first, first
+    mode ω1 [rad/s], damping ratio ζ1 [-]: per stage the sub-steps per whole step, the damper factor κ
+    of its BDF3 sub-steps (bdf3_damping_factor) and where it ends [decay times 1/(ζ1 ω1) after the
+    event]. A stage whose κ would fall outside [1, RING_KAPPA_MAX] keeps the stage before's sub-step."""
+    n_stages = len(RING_STAGES)
+    stage_k = np.ones(n_stages, dtype=np.int64)
+    stage_kappa = np.ones(n_stages)
+    stage_end = np.zeros(n_stages)
+    wd = w1 * math.sqrt(max(1.0 - zeta * zeta, 0.0))
+    acc = 0.0
+    for j in range(n_stages):
+        acc += RING_STAGES[j][0]
+        stage_end[j] = acc * RING_WINDOW / RING_STAGES_TOTAL
+        stage_k[j] = max(1, int(math.ceil(k / RING_STAGES[j][1] - 1e-9)))
+        # BDF3 is slightly anti-dissipative near the imaginary axis (1.1 % too little damping of the
+        # first mode at 0.2 rad per step, ζ1 0.17; 4 % at ζ1 0.05): the windows' BDF3 sub-steps use
+        # joint dampers scaled so that the first mode decays per step as it truly does
+        if stage_k[j] > 1 and 0.0 < zeta < 1.0:
+            stage_kappa[j] = bdf3_damping_factor(h / stage_k[j] * wd, zeta)
+        if j > 0 and not (1.0 <= stage_kappa[j] <= RING_KAPPA_MAX):
+            # BDF3 close to its instability near the imaginary axis (a lightly damped fin at a long
+            # sub-step): keep the previous stage's sub-step
+            stage_k[j] = stage_k[j - 1]
+            stage_kappa[j] = stage_kappa[j - 1]
+    return stage_k, stage_kappa, stage_end
+
+
+@njit(cache=True, error_model=ERROR_MODEL)
+def _hermite(x0, u0, x1, u1, H, s):
+    """Return (x, ẋ) at the fraction s of a step of H [s] from (x0, ẋ0 = u0) to (x1, ẋ1 = u1): cubic
+    Hermite interpolation (units of x, and of x per second)."""
+    h00 = (1.0 + 2.0 * s) * (1.0 - s) * (1.0 - s)
+    h10 = s * (1.0 - s) * (1.0 - s)
+    h01 = s * s * (3.0 - 2.0 * s)
+    h11 = s * s * (s - 1.0)
+    x = h00 * x0 + h10 * H * u0 + h01 * x1 + h11 * H * u1
+    d00 = 6.0 * s * (s - 1.0)
+    d10 = (1.0 - s) * (1.0 - 3.0 * s)
+    d11 = s * (3.0 * s - 2.0)
+    u = (d00 * (x0 - x1)) / H + d10 * u0 + d11 * u1
+    return x, u
+
+
 @njit(cache=True, error_model=ERROR_MODEL)
 def _ring_position(rb, h, g_now, tau):
     """Return the body position (x, y) [m] at time tau [s] from the ring buffer rb of whole-step
@@ -335,7 +399,7 @@ def periodic_tail(rb, h, g_now, base, period, dx, dy, cx, cy, r, tau):
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
-def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.0):
+def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.0, coarse_m=0):
     """Integrate one design (kernel row p) for n_steps of h [s] from rest at configuration q0.
 
     Returns (X, Y) [m] at n_steps/2 and at n_steps, a diverged flag, and the time [s] integrated
@@ -352,6 +416,11 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     drive period, measured every half period, changed by at most periodic_tol of itself twice in a
     row), the positions returned for n_steps/2 and n_steps are those of the last period repeated
     (periodic_tail), and the run stops there (one that records rows goes on to fill them).
+    coarse_m: where the root moves slowly (actuator.calm: held at a stop, or at rest, or swinging
+    gently under its centering spring) and no event or window is near, one step may span up to
+    coarse_m whole steps h (coarse steps; 0: the default, COARSE_DT_S // h; 1: none), as many as the
+    root's slowness allows, growing by at most 2 per step and never across a pulse edge or n_steps/2;
+    the whole steps they span are filled in (ring buffer, recorded rows) by cubic Hermite interpolation.
     """
     nseg = int(p[I_NSEG])
     n = nseg + 3
@@ -380,7 +449,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     col3 = np.zeros(n)
     th = q[3]
     om = 0.0
-    pinned = 0
+    pinned = np.int64(0)  # (int64 from the start: a literal 0 would compile the actuator kernels twice)
     half = n_steps // 2
     xh = 0.0
     yh = 0.0
@@ -404,17 +473,20 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     k = ring_k if ring_k > 0 else _ring_substeps(h, w1, zeta)
     h_ring = np.inf
     ring_time = 0.0
+    ring_rate = 0.0
     Cw = C.copy()
+    n_stages = len(RING_STAGES)
+    stage_k, stage_kappa, stage_end = _ring_stage_table(h, k, w1, zeta)
     if k > 1 and RING_WINDOW > 0.0 and 0.0 < zeta < 1.0:
         # a whole number of equal sub-steps per whole step: they land on its grid and BDF3 runs on
+        ring_rate = zeta * w1
+        ring_time = RING_WINDOW / ring_rate
         h_ring = h / k
-        ring_time = RING_WINDOW / (zeta * w1)
-        # BDF3 is slightly anti-dissipative near the imaginary axis (1.1 % too little damping of the
-        # first mode at 0.2 rad per step, ζ1 0.17; 4 % at ζ1 0.05): the windows' BDF3 sub-steps use
-        # joint dampers scaled so that the first mode decays per step as it truly does
-        kappa = bdf3_damping_factor(h_ring * w1 * math.sqrt(1.0 - zeta * zeta), zeta)
         for i in range(n):
-            Cw[i] = kappa * C[i]
+            Cw[i] = stage_kappa[0] * C[i]
+    h_ring0 = h_ring
+    stage = 0
+    t_event = 0.0
     floor = EVENT_STEP_FRACTION * min(h, h_ring)
     ring_until = ring_time
     cap = floor  # largest next sub-step [s]: small after an event (the pulse starts at t = 0), growing to h
@@ -437,38 +509,77 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     ye = 0.0
     ended = False
     t_end = 0.0
-    for step in range(n_steps):
+    m_max = coarse_m if coarse_m > 0 else max(1, int(COARSE_DT_S / h + 1e-9))
+    q_a = np.zeros(n)  # the state at the start of a coarse step (for the whole steps it spans)
+    v_a = np.zeros(n)
+    work = 0  # assemblies of M and F (one per step and corrector pass, one per impact): the run's cost
+    step = 0
+    while step < n_steps:
         t = step * h
-        t_end = (step + 1) * h
+        if t < ring_until and stage < n_stages - 1 and (t - t_event) * ring_rate >= stage_end[stage] - 1e-12:
+            # the next stage of a ringing window: the ringing has decayed, the sub-steps grow (x2 at most
+            # per stage: variable-step BDF2 across the change, then BDF3 again)
+            while stage < n_stages - 1 and (t - t_event) * ring_rate >= stage_end[stage] - 1e-12:
+                stage += 1
+            if stage_k[stage] > 1:
+                h_new = h / stage_k[stage]
+                if cap == h_ring:
+                    cap = h_new
+                h_ring = h_new
+                n_ring = 0
+                for i in range(n):
+                    Cw[i] = stage_kappa[stage] * C[i]
+            else:
+                ring_until = t  # the window is over: whole steps
+        # a coarse step of m whole steps where the root moves slowly (see coarse_m)
+        m = 1
+        if m_max > 1 and cap >= h and have_history and t >= ring_until:
+            slow, t_change = calm(p, th, om, pinned, t)
+            mm = min(m_max, max(1, int(2.0 * h_hist / h + 1e-9)), n_steps - step)
+            if slow < mm:
+                mm = int(slow)
+            cells = (t_change - t) / h
+            if cells < mm:
+                mm = int(cells + 1e-9)
+            if step < half and half - step < mm:
+                mm = half - step
+            m = max(mm, 1)
+        H = m * h
+        if m > 1:
+            for i in range(n):
+                q_a[i] = q[i]
+                v_a[i] = v[i]
+        t_end = (step + m) * h
         ok = True
         first = True
         for _sub in range(256):
             # the next sub-step: the rest of the step, or at most `cap` without leaving a sliver behind
             t_target = t_end
             r = t_end - t
-            if r > LANDING_STRETCH * cap:
-                t_target = t + (0.5 * r if r <= 2.0 * cap else cap)
+            c = max(cap, H) if (first and m > 1) else cap
+            if r > LANDING_STRETCH * c:
+                t_target = t + (0.5 * r if r <= 2.0 * c else c)
             t_hit, th_a, om_a, om_post, pin_a, hit = advance(p, th, om, pinned, t, t_target, SPLIT_AT_EDGES)
             dt = t_hit - t
             if dt > 0.0:
                 whole = first and hit == 0 and t_target == t_end
                 ring_step = not whole and h_ring < h and abs(dt - h_ring) <= 1e-9 * h_ring
                 corr = STEP_CORRECTIONS
-                bdf3_whole = whole and have_history and h_hist == h and n_whole >= 2
+                bdf3_whole = whole and have_history and h_hist == H and n_whole >= 2
                 bdf3_ring = ring_step and have_history and n_ring >= 2
                 if (bdf3_whole or bdf3_ring) and MAX_ORDER >= 3:
                     # BDF3: γ = 6h/11, q̂ = (18q_n − 9q_{n−1} + 2q_{n−2})/11, cubic extrapolation (whole
                     # steps, or the equal sub-steps of a ringing window)
-                    gam = 6.0 * (h if whole else dt) / 11.0
+                    gam = 6.0 * (H if whole else dt) / 11.0
                     corr = BDF3_CORRECTIONS
                     for i in range(n):
                         qt[i] = 3.0 * (q[i] - qp[i]) + qpp[i]
                         vt[i] = 3.0 * (v[i] - vp[i]) + vpp[i]
                         qh[i] = (18.0 * q[i] - 9.0 * qp[i] + 2.0 * qpp[i]) / 11.0
                         vh[i] = (18.0 * v[i] - 9.0 * vp[i] + 2.0 * vpp[i]) / 11.0
-                elif whole and have_history and h_hist == h:
+                elif whole and have_history and h_hist == H:
                     # BDF2: γ = 2h/3, q̂ = (4q_n − q_{n−1})/3, linear extrapolation
-                    gam = 2.0 * h / 3.0
+                    gam = 2.0 * H / 3.0
                     for i in range(n):
                         qt[i] = 2.0 * q[i] - qp[i]
                         vt[i] = 2.0 * v[i] - vp[i]
@@ -476,7 +587,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                         vh[i] = (4.0 * v[i] - vp[i]) / 3.0
                 elif have_history and dt <= MAX_STEP_RATIO * h_hist:
                     # variable-step BDF2 with ratio w = dt / h_hist: sub-steps before an event and after one
-                    hs = h if whole else dt
+                    hs = H if whole else dt
                     w = hs / h_hist
                     c1 = (1.0 + w) * (1.0 + w) / (1.0 + 2.0 * w)
                     c2 = w * w / (1.0 + 2.0 * w)
@@ -500,14 +611,15 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                     vpp[i] = vp[i]
                     qp[i] = q[i]
                     vp[i] = v[i]
+                work += 1 + corr
                 ok = _implicit_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, M, F, K, Cw if bdf3_ring else C, rhs,
                                     P, VP, AB, chi, chid, S, corr, mvh, col3) and ok
                 if whole:
-                    n_whole = n_whole + 1 if (have_history and h_hist == h) else 1
+                    n_whole = n_whole + 1 if (have_history and h_hist == H) else 1
                 else:
                     n_whole = 0
                 n_ring = n_ring + 1 if ring_step else 0
-                h_hist = h if whole else dt
+                h_hist = H if whole else dt
                 have_history = True
                 if cap < h:
                     cap = max(floor, EVENT_STEP_GROWTH * dt)
@@ -532,8 +644,15 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
             n_ring = 0
             cap = floor
             ring_until = t + ring_time
+            t_event = t
+            if stage != 0:
+                stage = 0
+                h_ring = h_ring0
+                for i in range(n):
+                    Cw[i] = stage_kappa[0] * C[i]
             if hit == 2:
                 continue
+            work += 1
             ok = _impact(p, q, v, om_post - om, M, F, rhs, P, VP, AB, chi, chid, S) and ok
             om = om_post
             v[3] = om
@@ -544,16 +663,26 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
         if bad or v[0] * v[0] + v[1] * v[1] > DIVERGED_SPEED_M_S ** 2 or abs(v[2]) > DIVERGED_RATE_RAD_S:
             diverged = True
             break
-        if step + 1 == half and not ended:
+        g = step + m
+        if g == half and not ended:
             xh = q[0]
             yh = q[1]
-        if record_every > 0 and (step + 1) % record_every == 0 and nrec < rec_q.shape[0]:
-            for i in range(n):
-                rec_q[nrec, i] = q[i]
-                rec_v[nrec, i] = v[i]
-            nrec += 1
+        if record_every > 0:
+            for gi in range(step + 1, g + 1):
+                if gi % record_every == 0 and nrec < rec_q.shape[0]:
+                    for i in range(n):
+                        if gi == g:
+                            rec_q[nrec, i] = q[i]
+                            rec_v[nrec, i] = v[i]
+                        else:
+                            rec_q[nrec, i], rec_v[nrec, i] = _hermite(q_a[i], v_a[i], q[i], v[i], H, (gi - step) / m)
+                    nrec += 1
         if periodic:
-            g = step + 1
+            for gi in range(step + 1, g):  # the whole steps inside a coarse step
+                r = gi % n_buf
+                s_gi = (gi - step) / m
+                rb[r, 0], rb[r, 2] = _hermite(q_a[0], v_a[0], q[0], v[0], H, s_gi)
+                rb[r, 1], rb[r, 3] = _hermite(q_a[1], v_a[1], q[1], v[1], H, s_gi)
             r = g % n_buf
             rb[r, 0] = q[0]
             rb[r, 1] = q[1]
@@ -597,11 +726,12 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                     break
             if ended and record_every == 0:
                 break  # (a recording run goes on to n_steps for its rows; its speed is the same)
+        step = g
     t_run = t_end if (ended or diverged) else n_steps * h
     if not ended:
         xe = q[0]
         ye = q[1]
-    return xh, yh, xe, ye, diverged, t_run
+    return xh, yh, xe, ye, diverged, t_run, work
 
 
 def stroke_time_s(prows) -> np.ndarray:
@@ -640,6 +770,26 @@ def ring_substeps(prows, h) -> np.ndarray:
     return np.array([_ring_substeps(float(a), float(b), float(c)) for a, b, c in zip(h, w1, zeta)], dtype=np.int64)
 
 
+def coarse_steps(h) -> np.ndarray:
+    """Return the default coarse_m of run for whole steps h [s] (scalar or per row): how many whole
+    steps one coarse step may span, COARSE_DT_S // h (at least 1). Pass it with a halved h to halve
+    the coarse steps too."""
+    h = np.asarray(h, dtype=float)
+    return np.maximum(1, np.floor(COARSE_DT_S / h + 1e-9)).astype(np.int64)
+
+
+def ring_stages(prow, h=None) -> list[tuple[int, float, float]]:
+    """Return the stages of kernel row prow's ringing windows at whole step h [s] (default
+    default_step_s): per stage (sub-steps per whole step, κ [-], end [decay times after the event]);
+    one stage of 1 sub-step where the fin does not ring (no windows)."""
+    prow = np.atleast_2d(prow)
+    h = float(default_step_s(prow)[0] if h is None else h)
+    k = int(ring_substeps(prow, h)[0])
+    w1, zeta = fin_first_mode(prow)
+    ks, kappa, ends = _ring_stage_table(h, k, float(w1[0]), float(zeta[0]))
+    return [(int(a), float(b), float(c)) for a, b, c in zip(ks, kappa, ends)]
+
+
 def ring_step_s(prows) -> np.ndarray:
     """Return the sub-step [s] of the ringing windows per kernel row at the default step
     (default_step_s / ring_substeps); inf where there are no windows."""
@@ -655,6 +805,15 @@ def default_steps(prows, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array([p[0] for p in pairs], dtype=np.int64), np.array([p[1] for p in pairs])
 
 
+def refined_steps(prows, duration_s: float, divide: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return per row (step h [s], n_steps, ring_k, coarse_m) of the default fast path with every step
+    divided by `divide`: the whole steps, the ringing windows' sub-steps and the coarse steps alike
+    (the step studies; divide=1 is the default path). Pass them as speeds_serial(prows, h, n_steps,
+    ring_k, coarse_m=coarse_m)."""
+    n, h = default_steps(prows, duration_s)
+    return h / divide, n * divide, ring_substeps(prows, h), coarse_steps(h)
+
+
 def n_steps_for(duration_s: float, dt_s: float) -> tuple[int, float]:
     """Return (even number of steps, step [s]) that divide duration_s exactly, step <= dt_s."""
     n = int(math.ceil(duration_s / dt_s - 1e-9))
@@ -663,60 +822,80 @@ def n_steps_for(duration_s: float, dt_s: float) -> tuple[int, float]:
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
-def _speed_one(p, h, n_steps, ring_k, periodic_tol):
+def _speed_one(p, h, n_steps, ring_k, periodic_tol, coarse_m):
     dummy = np.zeros((1, 1))
     # record_every as int64, not the literal 0: a literal would make numba compile `run` a second time
     # (Literal[int](0) is its own type), next to the one `simulate` calls from Python (about 4 s cold)
-    xh, yh, xe, ye, div, t_run = run(p, h, n_steps, np.int64(0), dummy, dummy, np.zeros(int(p[I_NSEG]) + 3),
-                                     ring_k, periodic_tol)
+    xh, yh, xe, ye, div, t_run, work = run(p, h, n_steps, np.int64(0), dummy, dummy, np.zeros(int(p[I_NSEG]) + 3),
+                                     ring_k, periodic_tol, coarse_m)
     t_half = 0.5 * n_steps * h
     if div:
-        return np.nan, True, t_run
-    return math.sqrt((xe - xh) ** 2 + (ye - yh) ** 2) / t_half, False, t_run
+        return np.nan, True, t_run, work
+    return math.sqrt((xe - xh) ** 2 + (ye - yh) ** 2) / t_half, False, t_run, work
 
 
 @njit(cache=True, parallel=True, error_model=ERROR_MODEL)
-def _speeds_parallel(prows, h, n_steps, ring_k, periodic_tol):
+def _speeds_parallel(prows, h, n_steps, ring_k, periodic_tol, coarse_m):
     n = prows.shape[0]
     speed = np.empty(n)
     div = np.zeros(n, dtype=np.bool_)
     t_run = np.empty(n)
+    work = np.zeros(n, dtype=np.int64)
     for i in prange(n):
-        speed[i], div[i], t_run[i] = _speed_one(prows[i], h[i], n_steps[i], ring_k[i], periodic_tol)
-    return speed, div, t_run
+        speed[i], div[i], t_run[i], work[i] = _speed_one(prows[i], h[i], n_steps[i], ring_k[i], periodic_tol,
+                                                         coarse_m[i])
+    return speed, div, t_run, work
 
 
-@njit(cache=True, error_model=ERROR_MODEL)
-def _speeds_serial(prows, h, n_steps, ring_k, periodic_tol):
+def _speeds_serial(prows, h, n_steps, ring_k, periodic_tol, coarse_m):
+    """The rows one after the other on this thread, each through `run` itself: the entry `simulate`
+    compiles, so a first batch after a first `simulate` (a tank model's interval) compiles nothing
+    more (a compiled loop over the rows took another 3-5 s of compilation); the call costs ~10 µs a row."""
     n = prows.shape[0]
     speed = np.empty(n)
     div = np.zeros(n, dtype=np.bool_)
     t_run = np.empty(n)
+    work = np.zeros(n, dtype=np.int64)
+    dummy = np.zeros((1, 1))
     for i in range(n):
-        speed[i], div[i], t_run[i] = _speed_one(prows[i], h[i], n_steps[i], ring_k[i], periodic_tol)
-    return speed, div, t_run
+        p = prows[i]
+        hi, ni = float(h[i]), int(n_steps[i])
+        xh, yh, xe, ye, d, t_run[i], work[i] = run(p, hi, ni, 0, dummy, dummy, np.zeros(int(p[I_NSEG]) + 3),
+                                                   int(ring_k[i]), periodic_tol, int(coarse_m[i]))
+        div[i] = d
+        speed[i] = np.nan if d else math.sqrt((xe - xh) ** 2 + (ye - yh) ** 2) / (0.5 * ni * hi)
+    return speed, div, t_run, work
 
 
-def _per_row(prows, h, n_steps, ring_k=None, periodic_tol=None):
+def _per_row(prows, h, n_steps, ring_k=None, periodic_tol=None, coarse_m=None):
     n = len(prows)
     h = np.broadcast_to(np.asarray(h, dtype=float), (n,)).copy()
     n_steps = np.broadcast_to(np.asarray(n_steps, dtype=np.int64), (n,)).copy()
     ring_k = np.broadcast_to(np.asarray(0 if ring_k is None else ring_k, dtype=np.int64), (n,)).copy()
     tol = PERIODIC_TOL if periodic_tol is None else float(periodic_tol)
-    return np.ascontiguousarray(prows, dtype=float), h, n_steps, ring_k, tol
+    coarse_m = np.broadcast_to(np.asarray(0 if coarse_m is None else coarse_m, dtype=np.int64), (n,)).copy()
+    return np.ascontiguousarray(prows, dtype=float), h, n_steps, ring_k, tol, coarse_m
 
 
-def speeds_parallel(prows, h, n_steps, ring_k=None, periodic_tol=None, with_time=False):
+def _out(speed, div, t_run, work, with_time, with_work):
+    return (speed, div) + ((t_run,) if with_time else ()) + ((work,) if with_work else ())
+
+
+def speeds_parallel(prows, h, n_steps, ring_k=None, periodic_tol=None, with_time=False, coarse_m=None,
+                    with_work=False):
     """Return speeds [m/s] (NaN where diverged) and diverged flags for every kernel row, on all numba
-    threads; h [s], n_steps and ring_k (see run; default from h) are scalars or one per row;
+    threads; h [s], n_steps, ring_k and coarse_m (see run; default from h) are scalars or one per row;
     periodic_tol (see run) defaults to PERIODIC_TOL, 0 integrates every step. with_time=True adds the
-    simulated time [s] each run integrated (less than n_steps·h where it ended periodic)."""
-    speed, div, t_run = _speeds_parallel(*_per_row(prows, h, n_steps, ring_k, periodic_tol))
-    return (speed, div, t_run) if with_time else (speed, div)
+    simulated time [s] each run integrated (less than n_steps·h where it ended periodic), with_work=True
+    (after it) the assemblies of M and F each run took (its cost in units of about 1 µs, free of the
+    machine's load)."""
+    speed, div, t_run, work = _speeds_parallel(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m))
+    return _out(speed, div, t_run, work, with_time, with_work)
 
 
-def speeds_serial(prows, h, n_steps, ring_k=None, periodic_tol=None, with_time=False):
+def speeds_serial(prows, h, n_steps, ring_k=None, periodic_tol=None, with_time=False, coarse_m=None,
+                  with_work=False):
     """Return speeds [m/s] (NaN where diverged) and diverged flags for every kernel row, one thread;
-    h [s], n_steps, ring_k, periodic_tol and with_time as for speeds_parallel."""
-    speed, div, t_run = _speeds_serial(*_per_row(prows, h, n_steps, ring_k, periodic_tol))
-    return (speed, div, t_run) if with_time else (speed, div)
+    h [s], n_steps, ring_k, periodic_tol, with_time, coarse_m and with_work as for speeds_parallel."""
+    speed, div, t_run, work = _speeds_serial(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m))
+    return _out(speed, div, t_run, work, with_time, with_work)

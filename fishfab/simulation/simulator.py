@@ -195,7 +195,9 @@ def simulate(design: Design, duration_s: float = 10.0, dt_s: float | None = None
         rv = np.zeros((nrec, n))
         # ring_k 0 (the default rule) passed explicitly: the same argument types as the batch kernels' call
         # of fast.run, so a first `simulate` and a first batch (the interval) share one compilation
-        xh, yh, xe, ye, div, _t_run = fast.run(prow, h, n_steps, every, rq, rv, np.zeros(n), 0, fast.PERIODIC_TOL)
+        # coarse_m 0 (the default rule) or 1 (a step given: no coarse steps)
+        xh, yh, xe, ye, div, _t_run, _work = fast.run(prow, h, n_steps, every, rq, rv, np.zeros(n), 0, fast.PERIODIC_TOL,
+                                               0 if dt_s is None else 1)
         if div:
             raise SimulationError(f"design {design.label}: the simulation diverged (non-finite or runaway state); "
                                   f"try a smaller --dt than {h:g} s or the --reference solver")
@@ -270,12 +272,13 @@ def evaluate_batch(genes, duration_s: float = 10.0, dt_s: float | None = None,
     n_steps, h = _steps(prows, duration_s, dt_s)
     _check_steps(g[:, 0], n_steps, h, duration_s)
     tol = fast.PERIODIC_TOL if periodic else 0.0
+    coarse = 0 if dt_s is None else 1  # a step given (--dt) is every whole step: no coarse steps
     use_threads = _may_use_threads() if parallel is None else bool(parallel)
     if use_threads and len(g) > 1:
         with _parallel_lock:
-            speed, div = fast.speeds_parallel(prows, h, n_steps, periodic_tol=tol)
+            speed, div = fast.speeds_parallel(prows, h, n_steps, periodic_tol=tol, coarse_m=coarse)
     else:
-        speed, div = fast.speeds_serial(prows, h, n_steps, periodic_tol=tol)
+        speed, div = fast.speeds_serial(prows, h, n_steps, periodic_tol=tol, coarse_m=coarse)
     div = div | ~np.isfinite(speed) | (speed > fast.DIVERGED_SPEED_M_S)
     speed = np.where(div, np.nan, speed)
     return BatchResult(speed_m_s=speed, power_w=power_w, diverged=div)

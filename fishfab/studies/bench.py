@@ -24,7 +24,10 @@ def bench_model(model: Model, genes: np.ndarray, n_reference: int, duration_s: f
     evals_per_s [1/s, all cores], speedup_vs_paper [-], max_rel_error_vs_reference [-] over the first
     n_reference rows (None when 0), their rel_errors_vs_reference, diverged count and the steps [s];
     ms_per_eval_whole_run [ms CPU] the same designs integrated to the end (fast.PERIODIC_TOL off), and
-    simulated_fraction [-] the mean share of duration_s the runs integrated before their periodic end."""
+    simulated_fraction [-] the mean share of duration_s the runs integrated before their periodic end;
+    assemblies_per_eval [-] (and _whole_run) the mean assemblies of M and F per 10-s evaluation, the
+    cost free of the machine's load (fast.speeds_serial with_work), and us_per_assembly [µs CPU] what one
+    cost in this run."""
     n_designs = len(genes)
     prows = derived_parameters(genes, model.params)
     if dt_s is None:
@@ -35,11 +38,11 @@ def bench_model(model: Model, genes: np.ndarray, n_reference: int, duration_s: f
     fast.speeds_serial(prows[:1], 1e-3, 4)
     fast.speeds_parallel(prows[:2], 1e-3, 4)
     t0 = time.process_time()
-    speed, div, t_run = fast.speeds_serial(prows, h, n_steps, with_time=True)
+    speed, div, t_run, work = fast.speeds_serial(prows, h, n_steps, with_time=True, with_work=True)
     cpu = time.process_time() - t0
     # the same designs integrated to the end (no periodic end), for the ratio measured in this run
     t0 = time.process_time()
-    fast.speeds_serial(prows, h, n_steps, periodic_tol=0.0)
+    _s, _d, work_whole = fast.speeds_serial(prows, h, n_steps, periodic_tol=0.0, with_work=True)
     cpu_whole = time.process_time() - t0
     t0 = time.perf_counter()
     fast.speeds_parallel(prows, h, n_steps)
@@ -51,6 +54,9 @@ def bench_model(model: Model, genes: np.ndarray, n_reference: int, duration_s: f
         "speedup_vs_paper": PAPER_SECONDS_PER_EVAL * 1e3 / ms,
         "ms_per_eval_whole_run": 1e3 * cpu_whole / n_designs * (10.0 / duration_s),
         "simulated_fraction": float(np.mean(t_run) / duration_s),
+        "assemblies_per_eval": float(np.mean(work)) * (10.0 / duration_s),
+        "assemblies_per_eval_whole_run": float(np.mean(work_whole)) * (10.0 / duration_s),
+        "us_per_assembly": 1e6 * cpu / max(int(np.sum(work)), 1),
         "max_rel_error_vs_reference": None,
         "diverged": int(np.count_nonzero(div)),
         "dt_s": float(np.max(h)),

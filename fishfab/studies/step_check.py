@@ -78,10 +78,11 @@ def step_errors(genes, reference_m_s, params: ModelParameters = DEFAULT_PARAMETE
     0 integrates every run to the end). with_time=True adds the simulated time [s] each default-step
     run integrated before its periodic end."""
     prows = derived_parameters(genes, params)
-    n, h = fast.default_steps(prows, duration_s)
-    k = fast.ring_substeps(prows, h)
-    s1, d1, t_run = fast.speeds_serial(prows, h, n, k, periodic_tol, with_time=True)
-    s2, d2 = fast.speeds_serial(prows, h / 2, 2 * n, k, periodic_tol)  # every step halved, the windows' too
+    h, n, k, m = fast.refined_steps(prows, duration_s)
+    s1, d1, t_run = fast.speeds_serial(prows, h, n, k, periodic_tol, with_time=True, coarse_m=m)
+    # every step halved: the windows' sub-steps and the coarse steps too
+    h2, n2, k2, m2 = fast.refined_steps(prows, duration_s, 2)
+    s2, d2 = fast.speeds_serial(prows, h2, n2, k2, periodic_tol, coarse_m=m2)
     s1 = np.where(d1, np.nan, s1)
     s2 = np.where(d2, np.nan, s2)
     out = (s1 / reference_m_s - 1.0, s2 / s1 - 1.0, h)

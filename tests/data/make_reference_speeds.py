@@ -63,10 +63,11 @@ def table() -> None:
     print("| --- | --- | --- | --- | --- |")
     for r in rows:
         prow = derived_parameters(np.array(r["genes_si"]), ModelParameters(**r["parameters"]))
-        n, h = fast.default_steps(prow, r["duration_s"])
-        k = fast.ring_substeps(prow, h)
         ref = r["reference_speed_m_s"]
-        errs = [100 * (fast.speeds_serial(prow, h / m, m * n, k)[0][0] / ref - 1) for m in (1, 2, 4)]
+        errs = []
+        for m in (1, 2, 4):
+            h, n, k, c = fast.refined_steps(prow, r["duration_s"], m)
+            errs.append(100 * (fast.speeds_serial(prow, h, n, k, coarse_m=c)[0][0] / ref - 1))
         print(f"| {r['case']} ({r['model']}, {r['parameters']['fin_damping_ratio']:.3g}) | {100 * ref:.4f} | "
               + " | ".join(f"{e:+.2f} %" for e in errs) + " |")
 

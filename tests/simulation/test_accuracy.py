@@ -32,9 +32,9 @@ def test_fast_path_is_within_one_percent_of_the_stored_reference(key):
     row = ROWS[key]
     prow = derived_parameters(np.array(row["genes_si"]), _params(row))
     n, h = fast.default_steps(prow, row["duration_s"])
-    k = fast.ring_substeps(prow, h)
     s1, d1 = fast.speeds_serial(prow, h, n)
-    s2, d2 = fast.speeds_serial(prow, h / 2, 2 * n, k)  # every step halved, the ringing windows' too
+    h2, n2, k2, c2 = fast.refined_steps(prow, row["duration_s"], 2)  # every step halved, windows' and coarse too
+    s2, d2 = fast.speeds_serial(prow, h2, n2, k2, coarse_m=c2)
     ref = row["reference_speed_m_s"]
     assert not d1.any() and not d2.any() and ref > 5e-3  # swimmers, not numerical residue
     assert s1[0] == pytest.approx(ref, rel=0.01)

@@ -54,7 +54,8 @@ def test_default_step_is_accurate_for_narrow_stiff_low_pwr_fins(name):
     prow = derived_parameters(np.array(NARROW_STIFF_LOW_PWR[name]), DEFAULT_PARAMETERS)
     n, h = fast.default_steps(prow, 10.0)
     s1, d1 = fast.speeds_serial(prow, h, n)
-    s2, d2 = fast.speeds_serial(prow, h / 2, 2 * n)
+    h2, n2, k2, c2 = fast.refined_steps(prow, 10.0, 2)  # every step halved (windows' and coarse steps too)
+    s2, d2 = fast.speeds_serial(prow, h2, n2, k2, coarse_m=c2)
     ref = reference.speed_m_s(prow[0], 10.0)
     assert not d1.any() and not d2.any() and ref > 1e-2  # swimmers (1.6-3.3 cm/s), not numerical residue
     assert s1[0] == pytest.approx(ref, rel=0.01)
@@ -92,7 +93,8 @@ def test_halving_the_step_changes_speed_by_less_than_one_percent():
     prows = derived_parameters(genes, DEFAULT_PARAMETERS)
     n, h = fast.default_steps(prows, 10.0)
     s1, d1 = fast.speeds_serial(prows, h, n)
-    s2, d2 = fast.speeds_serial(prows, h / 2, 2 * n)
+    h2, n2, k2, c2 = fast.refined_steps(prows, 10.0, 2)  # every step halved (windows' and coarse steps too)
+    s2, d2 = fast.speeds_serial(prows, h2, n2, k2, coarse_m=c2)
     assert not d1.any() and not d2.any()
     assert np.all(np.abs(s1 / s2 - 1) < 0.01)
 
