@@ -645,6 +645,14 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
             cap = floor
             ring_until = t + ring_time
             t_event = t
+            if m > 1:
+                # an event inside a coarse step (an impact: a coarse step never spans a pulse edge): the
+                # step ends with the whole step the event falls in, in sub-steps as after any event
+                g_ev = max(step + 1, int(math.ceil(t / h - 1e-9)))
+                if g_ev < step + m:
+                    m = g_ev - step
+                    H = m * h
+                    t_end = (step + m) * h
             if stage != 0:
                 stage = 0
                 h_ring = h_ring0
