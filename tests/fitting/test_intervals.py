@@ -53,6 +53,22 @@ def test_interval_brackets_the_point_shrinks_with_the_covariance_and_is_one_batc
     assert np.isnan(none.low_m_s).all() and none.samples == 0
 
 
+def test_one_designs_interval_runs_on_one_thread_and_many_on_all(tmp_path, monkeypatch):
+    """A first `simulate --model tank` should not compile the threaded kernel for its 128 samples."""
+    from fishfab.simulation import fast
+
+    used = []
+    for name in ("speeds_serial", "speeds_parallel"):
+        original = getattr(fast, name)
+        monkeypatch.setattr(fast, name, lambda *a, _o=original, _n=name, **k: used.append(_n) or _o(*a, **k))
+    genes = get_design("best_energy").genes()
+    intervals.speed_interval(MODELS["tank"], genes, duration_s=1.0, samples=intervals.N_SAMPLES)
+    assert used == ["speeds_serial"]
+    many = np.tile(genes, (3, 1))
+    intervals.speed_interval(MODELS["tank"], many, duration_s=1.0, samples=intervals.N_SAMPLES)
+    assert used[-1] == "speeds_parallel"
+
+
 def test_linear_band_agrees_with_the_sampled_interval(tmp_path):
     model = _lab(tmp_path, 0.05, None)
     genes = get_design("hand_chosen").genes()

@@ -23,6 +23,10 @@ def test_bench_json_reports_the_figures_of_every_built_in_model(capsys):
         assert len(fig["rel_errors_vs_reference"]) == 1
         # the periodic end: a share of the 10 s integrated, and the cost of integrating all of it beside
         assert 0 < fig["simulated_fraction"] <= 1 and fig["ms_per_eval_whole_run"] > 0, name
+        # the cost in assemblies of the equations, free of the machine's load: fewer with the periodic end
+        assert 0 < fig["assemblies_per_eval"] <= fig["assemblies_per_eval_whole_run"], name
+        assert fig["us_per_assembly"] == pytest.approx(
+            1e3 * fig["ms_per_eval"] / fig["assemblies_per_eval"], rel=1e-9), name
     for key in ("ms_per_eval", "evals_per_s", "speedup_vs_paper", "max_rel_error_vs_reference"):
         assert obj[key] == obj["by_model"][obj["model"]][key]  # the top level is the first model's
     assert obj["designs"] == 3 and obj["reference_designs"] == 1
