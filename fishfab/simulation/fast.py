@@ -21,7 +21,10 @@ dampers) are diagonal in joint coordinates and taken implicitly, so the stiffest
 - Ringing windows: a fin whose first mode is underdamped (ζ1 < 1) rings after every event, and the
   ringing acts on the swimming through the nonlinear fluid forces, so it is resolved in time, but only
   while it lasts: for RING_WINDOW decay times 1/(ζ1 ω1) after each event the whole steps are cut
-  into k equal sub-steps (h ω_d / k <= RING_STEP_RAD), taken with BDF3, then grow back.
+  into k equal sub-steps (h ω_d / k <= RING_STEP_RAD), taken with BDF3, in stages of longer
+  sub-steps as the ringing decays (RING_STAGES), then grow back.
+- Coarse steps: where the root is still (actuator.calm), one step spans several whole steps, up to
+  COARSE_DT_S.
 - Periodic end: the drive is periodic, and once the swimming is too (the body's displacement per
   drive period settled to PERIODIC_TOL), the run ends and the rest of it is its last period repeated,
   the transient left extrapolated geometrically (periodic_tail).
