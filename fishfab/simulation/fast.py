@@ -319,6 +319,12 @@ def _ring_substeps(h, w1, zeta):
 
 
 @njit(cache=True)
+def _coarse_steps(h):
+    """Return how many whole steps h [s] one coarse step may span by default: COARSE_DT_S // h, at least 1."""
+    return max(1, int(COARSE_DT_S / h + 1e-9))
+
+
+@njit(cache=True)
 def _ring_stage_table(h, k, w1, zeta):
     """Return the stages of a ringing window for whole steps h [s] cut into k sub-steps at first, first
     mode ω1 [rad/s], damping ratio ζ1 [-]: per stage the sub-steps per whole step, the damper factor κ
@@ -377,12 +383,8 @@ def _ring_position(rb, h, g_now, tau):
     s = tau / h - g0
     a = rb[g0 % L]
     b = rb[(g0 + 1) % L]
-    h00 = (1.0 + 2.0 * s) * (1.0 - s) * (1.0 - s)
-    h10 = s * (1.0 - s) * (1.0 - s)
-    h01 = s * s * (3.0 - 2.0 * s)
-    h11 = s * s * (s - 1.0)
-    x = h00 * a[0] + h10 * h * a[2] + h01 * b[0] + h11 * h * b[2]
-    y = h00 * a[1] + h10 * h * a[3] + h01 * b[1] + h11 * h * b[3]
+    x, _u = _hermite(a[0], a[2], b[0], b[2], h, s)
+    y, _w = _hermite(a[1], a[3], b[1], b[3], h, s)
     return x, y
 
 
@@ -512,7 +514,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     ye = 0.0
     ended = False
     t_end = 0.0
-    m_max = coarse_m if coarse_m > 0 else max(1, int(COARSE_DT_S / h + 1e-9))
+    m_max = coarse_m if coarse_m > 0 else _coarse_steps(h)
     q_a = np.zeros(n)  # the state at the start of a coarse step (for the whole steps it spans)
     v_a = np.zeros(n)
     work = 0  # assemblies of M and F (one per step and corrector pass, one per impact): the run's cost
@@ -786,7 +788,7 @@ def coarse_steps(h) -> np.ndarray:
     steps one coarse step may span, COARSE_DT_S // h (at least 1). Pass it with a halved h to halve
     the coarse steps too."""
     h = np.asarray(h, dtype=float)
-    return np.maximum(1, np.floor(COARSE_DT_S / h + 1e-9)).astype(np.int64)
+    return np.array([_coarse_steps(float(x)) for x in h.ravel()], dtype=np.int64).reshape(h.shape)
 
 
 def ring_stages(prow, h=None) -> list[tuple[int, float, float]]:
