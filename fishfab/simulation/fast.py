@@ -539,15 +539,16 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
         # a coarse step of m whole steps where the root moves slowly (see coarse_m)
         m = 1
         if m_max > 1 and cap >= h and have_history and t >= ring_until:
-            slow, t_change = calm(p, th, om, pinned, t)
             mm = min(m_max, max(1, int(2.0 * h_hist / h + 1e-9)), n_steps - step)
-            if slow < mm:
-                mm = int(slow)
-            cells = (t_change - t) / h
-            if cells < mm:
-                mm = int(cells + 1e-9)
             if step < half and half - step < mm:
                 mm = half - step
+            if mm > 1:  # (the actuator's state only where the bounds above leave room for a coarse step)
+                slow, t_change = calm(p, th, om, pinned, t)
+                if slow < mm:
+                    mm = int(slow)
+                cells = (t_change - t) / h
+                if cells < mm:
+                    mm = int(cells + 1e-9)
             m = max(mm, 1)
         H = m * h
         if m > 1:
