@@ -170,6 +170,27 @@ def next_pulse_edge(t, frequency_hz, pwr):
 
 
 @njit(cache=True)
+def drive_over(t0, t1, frequency_hz, pwr, drive_sign):
+    """Return the drive s (-1, 0 or +1) [-] over [t0, t1] [s], a stretch with no pulse edge inside, times
+    the row's drive sign (0 for pwr = 0, no drive)."""
+    return drive_sign * pulse(0.5 * (t0 + t1), frequency_hz, pwr) if pwr > 0.0 else 0.0
+
+
+@njit(cache=True)
+def drive_after(t, frequency_hz, pwr, drive_sign):
+    """Return the drive s [-] just after time t [s] (until the next pulse edge), as drive_over."""
+    te = next_pulse_edge(t, frequency_hz, pwr) if pwr > 0.0 else t + 1.0
+    return drive_over(t, te, frequency_hz, pwr, drive_sign)
+
+
+@njit(cache=True)
+def held(theta, pinned, s, k_c, tau):
+    """True while the magnet at a stop (pinned -1/+1; 0: not at one) is pressed into it: the net torque
+    τ_max s − k_c θ [N·m] of drive s at angle θ [rad] points into the stop."""
+    return pinned != 0 and (tau * s - k_c * theta) * pinned > 0.0
+
+
+@njit(cache=True)
 def actuator_phase_state(theta0, omega0, dt, drive, inertia, k_c, c_a, tau):
     """Return (θ, θ', θ'') after dt [s] of free motion from (theta0, omega0) with drive sign `drive`."""
     a = 0.5 * c_a / inertia
@@ -208,11 +229,10 @@ def actuator_advance(theta, omega, pinned, t0, t1, freq, pwr, drive_sign, inerti
             te = t + chunk
             if te >= te_edge - 1e-12:  # land exactly on the edge, never a sliver before it
                 te = te_edge
-        s = drive_sign * pulse(0.5 * (t + te), freq, pwr) if pwr > 0.0 else 0.0
+        s = drive_over(t, te, freq, pwr, drive_sign)
         at_edge = te == te_edge and te_edge < t1
         if pinned != 0:
-            net = tau * s - k_c * theta
-            if net * pinned > 0.0:
+            if held(theta, pinned, s, k_c, tau):
                 t = te
                 if at_edge and stop_at_edges:
                     return t, theta, omega, pinned, 2
@@ -257,11 +277,9 @@ def actuator_advance(theta, omega, pinned, t0, t1, freq, pwr, drive_sign, inerti
 def actuator_impact(theta, t, freq, pwr, drive_sign, k_c, tau):
     """Return (θ' = 0, pinned) just after an inelastic impact at the stop θ = ±θ_max at time t [s]:
     pinned when the net torque right after t pushes into the stop, else free (it swings back)."""
-    te = next_pulse_edge(t, freq, pwr) if pwr > 0.0 else t + 1.0
-    s = drive_sign * pulse(0.5 * (t + te), freq, pwr) if pwr > 0.0 else 0.0
-    net = tau * s - k_c * theta
+    s = drive_after(t, freq, pwr, drive_sign)
     side = 1 if theta > 0.0 else -1
-    return 0.0, (side if net * side > 0.0 else 0)
+    return 0.0, (side if held(theta, side, s, k_c, tau) else 0)
 
 
 @njit(cache=True)
@@ -274,8 +292,8 @@ def coil_calm(theta, omega, pinned, t, freq, pwr, drive_sign, inertia, k_c, c_a,
     inf while the magnet is held at a stop or at rest at its equilibrium; valid until t_change, the
     next pulse edge."""
     te = next_pulse_edge(t, freq, pwr) if pwr > 0.0 else np.inf
-    s = drive_sign * pulse(0.5 * (t + te), freq, pwr) if pwr > 0.0 else 0.0
-    if pinned != 0 and (tau * s - k_c * theta) * pinned > 0.0:
+    s = drive_over(t, te, freq, pwr, drive_sign)
+    if held(theta, pinned, s, k_c, tau):
         return np.inf, te
     torque = abs(tau * s - k_c * theta) + (math.sqrt(k_c * inertia) + c_a) * abs(omega)
     if not torque > 0.0:
@@ -363,11 +381,10 @@ def phase_start(p, t0, t1, theta, omega, pinned):
         return out
     freq = p[I_FREQ]
     pwr = p[I_PWR]
-    s = p[I_SIGN] * pulse(0.5 * (t0 + t1), freq, pwr) if pwr > 0.0 else 0.0
-    held = pinned != 0 and (p[I_TAU] * s - p[I_KC] * theta) * pinned > 0.0
+    s = drive_over(t0, t1, freq, pwr, p[I_SIGN])
     out[2] = 0.0 if pinned != 0 else omega
     out[3] = s
-    out[4] = 1.0 if held else 0.0
+    out[4] = 1.0 if held(theta, pinned, s, p[I_KC], p[I_TAU]) else 0.0
     return out
 
 

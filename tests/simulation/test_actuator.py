@@ -10,7 +10,10 @@ from fishfab.simulation import electrical_power_w
 from fishfab.simulation.actuator import (
     actuator_advance,
     actuator_impact,
+    drive_after,
+    drive_over,
     free_response,
+    held,
     next_pulse_edge,
     pulse,
     pulse_edges,
@@ -36,6 +39,23 @@ def test_pulse_width_matches_paper_example():
     assert edges[0] == pytest.approx(0.040)
     assert pulse(0.039, 5.0, 0.4) == 1.0 and pulse(0.041, 5.0, 0.4) == 0.0
     assert pulse(0.101, 5.0, 0.4) == -1.0 and pulse(0.141, 5.0, 0.4) == 0.0
+
+
+def test_drive_and_held_follow_the_pulse_train_and_the_net_torque():
+    # 2 Hz, PWR 0.4: +1 on [0, 0.1) s, 0 on [0.1, 0.25), -1 on [0.25, 0.35), 0 to 0.5; the row's sign flips it
+    f, pwr = 2.0, 0.4
+    assert [drive_over(a, b, f, pwr, 1.0) for a, b in ((0.0, 0.1), (0.1, 0.25), (0.25, 0.35), (0.35, 0.5))] == \
+        [1.0, 0.0, -1.0, 0.0]
+    assert drive_over(0.25, 0.35, f, pwr, -1.0) == 1.0
+    assert drive_over(0.0, 0.1, f, 0.0, 1.0) == 0.0  # no drive at PWR 0
+    assert [drive_after(t, f, pwr, 1.0) for t in (0.0, 0.1, 0.25, 0.35)] == [1.0, 0.0, -1.0, 0.0]
+    tau, k_c, thmax = 5e-4, 2e-3, 0.2  # the spring at the stop, 4e-4 N·m, is weaker than the drive
+    assert held(thmax, 1, 1.0, k_c, tau)  # pushed into the + stop
+    assert not held(thmax, 1, 0.0, k_c, tau)  # drive off: the spring pulls it off the stop
+    assert not held(thmax, 1, -1.0, k_c, tau)
+    assert held(-thmax, -1, -1.0, k_c, tau)
+    assert not held(thmax, 0, 1.0, k_c, tau)  # not at a stop
+    assert not held(thmax, 1, 1.0, 3e-3, tau)  # a spring stronger than the drive at the stop
 
 
 def test_pulse_integral_and_mean_are_exact():
