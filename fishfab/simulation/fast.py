@@ -24,7 +24,8 @@ dampers) are diagonal in joint coordinates and taken implicitly, so the stiffest
   into k equal sub-steps (h ω_d / k <= RING_STEP_RAD), taken with BDF3, in stages of longer
   sub-steps as the ringing decays (RING_STAGES), then grow back.
 - Coarse steps: where the root is still (actuator.calm), one step spans several whole steps, up to
-  COARSE_DT_S.
+  COARSE_DT_S, COARSE_AGE of the time since the last event and, for a ringing fin, COARSE_RING_RAD
+  of its ringing.
 - Periodic end: the drive is periodic, and once the swimming is too (the body's displacement per
   drive period settled to PERIODIC_TOL), the run ends and the rest of it is its last period repeated,
   the transient left extrapolated geometrically (periodic_tail).
@@ -104,10 +105,19 @@ RING_STEP_RAD = 0.25
 RING_WINDOW = 5.0
 
 #: Coarse steps: where the root moves slowly (held at a stop, at rest, or swinging gently back under the
-#: centering spring; actuator.calm), a step may span several whole steps, up to this long [s] (the largest
-#: whole step of any fin: DEFAULT_DT_S); the stroke rule above then holds for the root's present motion
-#: (a root that moves r times more slowly than in a stroke gets steps up to r times longer)
-COARSE_DT_S = DEFAULT_DT_S
+#: centering spring; actuator.calm), a step may span several whole steps, up to this long [s] (three of
+#: the largest whole step, DEFAULT_DT_S; under MAX_DT_S); the stroke rule above then holds for the root's
+#: present motion (a root that moves r times more slowly than in a stroke gets steps up to r times longer)
+COARSE_DT_S = 3.0 * DEFAULT_DT_S
+#: ... and at most this fraction of the time since the last event (the fin's and body's response to it
+#: decays as e^(-λ t) at rates λ of every size; a step H at t after the event leaves an error of order
+#: (λH)³ e^(-λt), which H <= 0.2 t bounds for all λ at once); the time is counted in the whole steps
+#: of coarse_m (COARSE_DT_S / coarse_m each), so that halving h with the default coarse_m halves it too
+COARSE_AGE = 0.2
+#: ... and, for a ringing fin (ζ1 < 1) within RING_WINDOW decay times of the last event, at most this
+#: many radians of its ringing, h ω_d (a coarse step has no κ: plain BDF3 at 0.2 rad damped a soft fin's
+#: ringing, which lasts its whole period, enough to move its speed by 0.24 %)
+COARSE_RING_RAD = 0.1
 
 #: ... in stages: (share of the window, sub-step multiple) each; the ringing's amplitude falls by e per
 #: decay time, and the error a sub-step leaves on it grows with the sub-step, so later stages of the
@@ -142,7 +152,8 @@ def periodic_settings() -> tuple[float, ...]:
     numbers (what a short probe run may not show of the fast path: the run-folder fingerprint holds them)."""
     stages = tuple(float(x) for st in RING_STAGES for x in st)
     return (PERIODIC_TOL, float(PERIODIC_MIN_HALVES), PERIODIC_MAX_RATIO, float(PERIODIC_EXTRAPOLATE),
-            float(PERIODIC_MIN_STEPS), COARSE_DT_S, RING_STEP_RAD, RING_WINDOW, RING_KAPPA_MAX) + stages
+            float(PERIODIC_MIN_STEPS), COARSE_DT_S, COARSE_AGE, COARSE_RING_RAD, RING_STEP_RAD, RING_WINDOW,
+            RING_KAPPA_MAX) + stages
 
 #: Largest step [s] a caller may ask for (coarser steps cannot follow a stroke of ~50 ms)
 MAX_DT_S = 1.0e-2
@@ -325,6 +336,14 @@ def _coarse_steps(h):
 
 
 @njit(cache=True)
+def _coarse_age_steps(age_s, m_max):
+    """Return how many whole steps a coarse step may span age_s [s] after the last event, where one
+    may span m_max at most: COARSE_AGE · age_s in whole steps of COARSE_DT_S / m_max each (so the limit
+    halves with h when m_max is kept, as in refined_steps)."""
+    return int(COARSE_AGE * age_s * m_max / COARSE_DT_S + 1e-9)
+
+
+@njit(cache=True)
 def _ring_stage_table(h, k, w1, zeta):
     """Return the stages of a ringing window for whole steps h [s] cut into k sub-steps at first, first
     mode ω1 [rad/s], damping ratio ζ1 [-]: per stage the sub-steps per whole step, the damper factor κ
@@ -424,7 +443,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     coarse_m: where the root moves slowly (actuator.calm: held at a stop, or at rest, or swinging
     gently under its centering spring) and no event or window is near, one step may span up to
     coarse_m whole steps h (coarse steps; 0: the default, COARSE_DT_S // h; 1: none), as many as the
-    root's slowness allows, growing by at most 2 per step and never across a pulse edge or n_steps/2;
+    root's slowness allows, growing by at most 2 per step, at most COARSE_AGE of the time since the last
+    event (_coarse_age_steps) and never across a pulse edge or n_steps/2;
     the whole steps they span are filled in (ring buffer, recorded rows) by cubic Hermite interpolation.
     """
     nseg = int(p[I_NSEG])
@@ -515,6 +535,13 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     ended = False
     t_end = 0.0
     m_max = coarse_m if coarse_m > 0 else _coarse_steps(h)
+    # a ringing fin's coarse steps resolve its ringing as a window's first sub-steps do, for RING_WINDOW
+    # decay times after each event (in the cells of coarse_m, so that they divide with h)
+    m_ring = m_max
+    ring_full = 0.0
+    if RING_WINDOW > 0.0 and 0.0 < zeta < 1.0 and m_max > 1:
+        ring_full = RING_WINDOW / (zeta * w1)
+        m_ring = max(1, int(COARSE_RING_RAD * m_max / (COARSE_DT_S * w1 * math.sqrt(1.0 - zeta * zeta)) + 1e-9))
     q_a = np.zeros(n)  # the state at the start of a coarse step (for the whole steps it spans)
     v_a = np.zeros(n)
     work = 0  # assemblies of M and F (one per step and corrector pass, one per impact): the run's cost
@@ -542,6 +569,11 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
             mm = min(m_max, max(1, int(2.0 * h_hist / h + 1e-9)), n_steps - step)
             if step < half and half - step < mm:
                 mm = half - step
+            m_age = _coarse_age_steps(t - t_event, m_max)
+            if m_age < mm:
+                mm = m_age
+            if t - t_event < ring_full and m_ring < mm:
+                mm = m_ring
             if mm > 1:  # (the actuator's state only where the bounds above leave room for a coarse step)
                 slow, t_change = calm(p, th, om, pinned, t)
                 if slow < mm:

@@ -257,8 +257,8 @@ def evaluate_batch(genes, duration_s: float = 10.0, dt_s: float | None = None,
     constraint are not enforced): diverged runs get diverged=True and speed NaN. Uses all cores via
     numba prange when called from the main process's main thread (parallel=None), else one thread.
     periodic=False integrates every run to duration_s instead of ending it once it is periodic
-    (fast.PERIODIC_TOL): speeds then vary smoothly with the coefficients, which a finite-difference
-    Jacobian (the model fits) wants.
+    (fast.PERIODIC_TOL), in whole steps (no coarse steps, fast.run's coarse_m): speeds then vary
+    smoothly with the coefficients, which a finite-difference Jacobian (the model fits) wants.
     """
     if model is not None and params is not None:
         raise DesignError("give a model or bare params, not both")
@@ -272,7 +272,9 @@ def evaluate_batch(genes, duration_s: float = 10.0, dt_s: float | None = None,
     n_steps, h = _steps(prows, duration_s, dt_s)
     _check_steps(g[:, 0], n_steps, h, duration_s)
     tol = fast.PERIODIC_TOL if periodic else 0.0
-    coarse = 0 if dt_s is None else 1  # a step given (--dt) is every whole step: no coarse steps
+    # a step given (--dt) is every whole step, and so is a whole run (periodic=False, the fits' smooth
+    # response): a coarse step's length is a discrete choice that moves with the actuator coefficients
+    coarse = 0 if (dt_s is None and periodic) else 1
     use_threads = _may_use_threads() if parallel is None else bool(parallel)
     if use_threads and len(g) > 1:
         with _parallel_lock:

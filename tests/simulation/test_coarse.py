@@ -56,14 +56,60 @@ def test_coarse_steps_cut_the_cost_of_a_slow_small_fin_and_leave_its_speed():
     assert s0[0] == pytest.approx(s1[0], rel=5e-4)
 
 
-def test_no_coarse_step_where_the_whole_step_is_already_the_longest():
-    genes = (2.0, 0.5, 0.035, 0.010, 0.02)  # a large fin: strokes of ~80 ms, whole steps of 3.3 ms
+def test_a_large_fin_takes_coarse_steps_of_three_whole_steps_and_keeps_its_speed():
+    # a large fin at a slow drive: strokes of ~80 ms, whole steps of 3.3 ms, 0.5-s pulses
+    genes = (0.5, 0.5, 0.035, 0.010, 0.02)
     prows = _row(genes)
     n, h = fast.default_steps(prows, 10.0)
-    assert h[0] == pytest.approx(fast.DEFAULT_DT_S, rel=0.02) and fast.coarse_steps(h)[0] == 1
+    assert h[0] == pytest.approx(fast.DEFAULT_DT_S, rel=0.02) and fast.coarse_steps(h)[0] == 3
+    a = fast.speeds_serial(prows, h, n, coarse_m=1, with_work=True)  # every step a whole step
+    b = fast.speeds_serial(prows, h, n, with_work=True)
+    assert b[2][0] < 0.8 * a[2][0]  # held at a stop or at rest most of the time
+    assert b[0][0] == pytest.approx(a[0][0], rel=5e-4)
+    # a step given (dt_s) means every whole step: the same run as coarse_m = 1, bitwise
+    c = simulate(Design.from_genes(np.array(genes)), dt_s=float(h[0]))
+    assert c.speed_m_s == a[0][0]
+
+
+def test_coarse_steps_grow_with_the_time_since_the_last_event():
+    m_max = 3
+    cell = fast.COARSE_DT_S / m_max  # the whole step the counts are in
+    # right after an event: no coarse step; a coarse step of m whole steps once COARSE_AGE · age reaches m of them
+    assert fast._coarse_age_steps(0.0, m_max) == 0
+    for m in (1, 2, 3):
+        age = m * cell / fast.COARSE_AGE
+        assert fast._coarse_age_steps(age * (1 - 1e-6), m_max) == m - 1
+        assert fast._coarse_age_steps(age, m_max) == m
+    # the same count for the same m_max: with h halved (refined_steps keeps m_max) the limit in time halves
+    assert fast._coarse_age_steps(0.05, 6) == 2 * fast._coarse_age_steps(0.05, 3)
+
+
+def test_a_soft_ringing_fin_takes_no_coarse_step_while_it_rings():
+    """The tank model's best_energy fin (K_s 9.4e-5, ω1 ≈ 22 rad/s, ζ1 0.29) rings for 5 decay times
+    (0.8 s) after each event, nearly its whole 0.9-s period: 9.9-ms coarse steps (h ω_d 0.2) moved its
+    speed by +0.24 %; at most COARSE_RING_RAD of ringing per step leaves it whole steps, bitwise."""
+    prows = _row((1.1, 0.12, 0.03, 0.01, 9.4e-5), MODELS["tank"].params)
+    n, h = fast.default_steps(prows, 10.0)
+    w1, zeta = fast.fin_first_mode(prows)
+    m_max = fast.coarse_steps(h)[0]
+    assert m_max == 3 and 0 < zeta[0] < 1
+    assert 2 * h[0] * w1[0] * math.sqrt(1 - zeta[0] ** 2) > fast.COARSE_RING_RAD  # two whole steps ring too far
     a = fast.speeds_serial(prows, h, n, coarse_m=1, with_work=True)
     b = fast.speeds_serial(prows, h, n, with_work=True)
-    assert a[0][0] == b[0][0] and a[2][0] == b[2][0]  # bitwise the same run
+    assert a[0][0] == b[0][0] and a[2][0] == b[2][0]
+
+
+def test_whole_runs_for_the_fits_take_whole_steps():
+    # evaluate_batch(periodic=False) is the fits' smooth response: every run to the end, no coarse steps
+    from fishfab.simulation import evaluate_batch
+
+    genes = np.array([SLOW_SMALL, (0.5, 0.5, 0.035, 0.010, 0.02)])
+    prows = _row(genes)
+    n, h = fast.default_steps(prows, 10.0)
+    whole = evaluate_batch(genes, periodic=False, parallel=False).speed_m_s
+    plain = fast.speeds_serial(prows, h, n, periodic_tol=0.0, coarse_m=1)[0]
+    coarse = fast.speeds_serial(prows, h, n, periodic_tol=0.0)[0]
+    assert np.array_equal(whole, plain) and not np.array_equal(whole, coarse)
 
 
 def test_halving_every_step_halves_the_coarse_steps_too():
