@@ -23,6 +23,8 @@ dampers) are diagonal in joint coordinates and taken implicitly, so the stiffest
   while it lasts: for RING_WINDOW decay times 1/(ζ1 ω1) after each event the whole steps are cut
   into k equal sub-steps (h ω_d / k <= RING_STEP_RAD), taken with BDF3, in stages of longer
   sub-steps as the ringing decays (RING_STAGES), then grow back.
+- Settle windows: an overdamped fin (ζ1 >= 1) whips and creeps back after every event; for slow drives
+  (fewer than SETTLE_MAX_PERIODS periods in the run), the same machinery resolves both (SETTLE_*).
 - Coarse steps: where the root is still (actuator.calm), one step spans several whole steps, up to
   COARSE_DT_S, COARSE_AGE of the time since the last event and, for a ringing fin, COARSE_RING_RAD
   of its ringing.
@@ -129,6 +131,27 @@ RING_STAGES_TOTAL = sum(s[0] for s in RING_STAGES)
 #: to unstable for the mode, and the stage keeps the sub-step of the one before
 RING_KAPPA_MAX = 1.6
 
+#: Settle windows: a fin whose first mode is overdamped (ζ1 >= 1) does not ring after an event, it whips: the
+#: root's jump (θ0' at an impact, θ0'' at a pulse edge) relaxes at the first mode's fast rate
+#: λ_f = ω1 (ζ1 + √(ζ1² − 1)), then the joints creep back at λ_s = k_j / c_j (all the damped modes' slow rate).
+#: At the default step both are under-resolved (h λ_f up to ~8, h λ_s up to 1.6: a surge-velocity error of
+#: ~1e-5 m/s per event, of either sign), which only a fish that barely moves feels: at ~2 mm/s the body's drag
+#: leaves the error in place for the rest of the run. After every event such a window takes sub-steps of at
+#: most SETTLE_WHIP_STEP / λ_f for SETTLE_WHIP_TIMES / λ_f, then of at most SETTLE_RELAX_STEP / λ_s until
+#: SETTLE_RELAX_TIMES / λ_s (whole numbers of sub-steps per whole step, BDF3) ...
+SETTLE_WHIP_STEP = 0.075
+SETTLE_WHIP_TIMES = 2.5
+SETTLE_RELAX_STEP = 0.25
+SETTLE_RELAX_TIMES = 8.0
+#: ... but only for a drive of fewer than SETTLE_MAX_PERIODS periods in the run (f < 0.3 Hz in 10 s: the runs
+#: that never reach the periodic end, whose 5-s displacement is that of one or two strokes, so that every
+#: event's error counts in full, and whose events are few) ...
+SETTLE_MAX_PERIODS = 3.0
+#: ... and where the windows are cheap: where their sub-steps beyond the whole steps, SETTLE_EVENTS_PER_PERIOD
+#: events a period, are estimated to add at most SETTLE_MAX_COST of the run's whole steps (0 turns them off)
+SETTLE_EVENTS_PER_PERIOD = 6.0
+SETTLE_MAX_COST = 0.25
+
 #: Periodic steady state: the drive is periodic (period T = 1/f) and the swimming settles onto a limit
 #: cycle; once the body's displacement over a whole period, measured every half period, has changed by
 #: at most this fraction of itself twice in a row, the rest of the run is the last period repeated, and
@@ -153,7 +176,8 @@ def periodic_settings() -> tuple[float, ...]:
     stages = tuple(float(x) for st in RING_STAGES for x in st)
     return (PERIODIC_TOL, float(PERIODIC_MIN_HALVES), PERIODIC_MAX_RATIO, float(PERIODIC_EXTRAPOLATE),
             float(PERIODIC_MIN_STEPS), COARSE_DT_S, COARSE_AGE, COARSE_RING_RAD, RING_STEP_RAD, RING_WINDOW,
-            RING_KAPPA_MAX) + stages
+            RING_KAPPA_MAX) + stages + (SETTLE_WHIP_STEP, SETTLE_WHIP_TIMES, SETTLE_RELAX_STEP, SETTLE_RELAX_TIMES,
+                                        SETTLE_MAX_PERIODS, SETTLE_EVENTS_PER_PERIOD, SETTLE_MAX_COST)
 
 #: Largest step [s] a caller may ask for (coarser steps cannot follow a stroke of ~50 ms)
 MAX_DT_S = 1.0e-2
@@ -330,6 +354,51 @@ def _ring_substeps(h, w1, zeta):
 
 
 @njit(cache=True)
+def _settle_rates(p, w1, zeta):
+    """Return (λ_f, λ_s) [1/s] of kernel row p with an overdamped first mode (ω1 [rad/s], ζ1 >= 1): the
+    fast relaxation rate of the first mode, ω1 (ζ1 + √(ζ1² − 1)), and the joints' creep rate k_j / c_j;
+    (0, 0) where the fin has no settle windows (it rings, or has no joints or dampers)."""
+    if not (zeta >= 1.0 and w1 > 0.0 and p[I_KJ] > 0.0 and p[I_CJ] > 0.0 and np.isfinite(zeta)):
+        return 0.0, 0.0
+    return w1 * (zeta + math.sqrt(zeta * zeta - 1.0)), p[I_KJ] / p[I_CJ]
+
+
+@njit(cache=True)
+def _settle_second_k(k, lam_f, lam_s):
+    """Return the sub-steps per whole step of a settle window's second stage when its first takes k."""
+    return max(1, int(math.ceil(k * (lam_s / SETTLE_RELAX_STEP) / (lam_f / SETTLE_WHIP_STEP) - 1e-9)))
+
+
+@njit(cache=True)
+def _settle_substeps(p, h, w1, zeta, duration_s):
+    """Return the sub-steps per whole step h [s] of the first stage of a settle window (an overdamped
+    fin), ceil(h λ_f / SETTLE_WHIP_STEP); 1 (no windows) where h resolves the whip already, where the run
+    of duration_s [s] spans SETTLE_MAX_PERIODS drive periods or more, or where the windows' estimated cost,
+    SETTLE_EVENTS_PER_PERIOD f Σ_stages duration (k − 1), exceeds SETTLE_MAX_COST."""
+    lam_f, lam_s = _settle_rates(p, w1, zeta)
+    if not (lam_f > 0.0 and SETTLE_MAX_COST > 0.0 and p[I_FREQ] > 0.0
+            and p[I_FREQ] * duration_s < SETTLE_MAX_PERIODS):
+        return 1
+    k = max(1, int(math.ceil(h * lam_f / SETTLE_WHIP_STEP - 1e-9)))
+    if k <= 1:
+        return 1
+    k2 = _settle_second_k(k, lam_f, lam_s)
+    cost = SETTLE_EVENTS_PER_PERIOD * p[I_FREQ] * (SETTLE_WHIP_TIMES / lam_f * (k - 1)
+                                                   + SETTLE_RELAX_TIMES / lam_s * (k2 - 1))
+    return k if cost <= SETTLE_MAX_COST else 1
+
+
+@njit(cache=True)
+def _window_substeps(p, h, w1, zeta, duration_s):
+    """Return the sub-steps per whole step h [s] of the first stage of kernel row p's windows after an
+    event in a run of duration_s [s]: a ringing window's (ζ1 < 1, _ring_substeps) or a settle window's
+    (ζ1 >= 1, _settle_substeps)."""
+    if zeta < 1.0:
+        return _ring_substeps(h, w1, zeta)
+    return _settle_substeps(p, h, w1, zeta, duration_s)
+
+
+@njit(cache=True)
 def _coarse_steps(h):
     """Return how many whole steps h [s] one coarse step may span by default: COARSE_DT_S // h, at least 1."""
     return max(1, int(COARSE_DT_S / h + 1e-9))
@@ -370,6 +439,28 @@ def _ring_stage_table(h, k, w1, zeta):
             stage_k[j] = stage_k[j - 1]
             stage_kappa[j] = stage_kappa[j - 1]
     return stage_k, stage_kappa, stage_end
+
+
+@njit(cache=True)
+def _window_table(p, h, k, w1, zeta):
+    """Return (sub-steps per whole step, κ, end, rate) of the stages of kernel row p's windows after an
+    event, whole step h [s] cut into k sub-steps in the first stage: the ringing window's stages
+    (_ring_stage_table, ends in decay times 1/(ζ1 ω1), rate ζ1 ω1) for ζ1 < 1, the settle window's two
+    (the whip, then the creep; ends in creep times 1/λ_s, rate λ_s, κ 1) for ζ1 >= 1 with k > 1; rate 0:
+    no windows (the ringing table of one sub-step per stage)."""
+    lam_f, lam_s = _settle_rates(p, w1, zeta)
+    if zeta < 1.0 or not (k > 1 and lam_f > 0.0):
+        stage_k, stage_kappa, stage_end = _ring_stage_table(h, k, w1, zeta)
+        ok = k > 1 and RING_WINDOW > 0.0 and 0.0 < zeta < 1.0
+        return stage_k, stage_kappa, stage_end, (zeta * w1 if ok else 0.0)
+    stage_k = np.ones(2, dtype=np.int64)
+    stage_kappa = np.ones(2)
+    stage_end = np.zeros(2)
+    stage_k[0] = k
+    stage_k[1] = min(k, _settle_second_k(k, lam_f, lam_s))
+    stage_end[0] = SETTLE_WHIP_TIMES * lam_s / lam_f
+    stage_end[1] = max(SETTLE_RELAX_TIMES, stage_end[0])
+    return stage_k, stage_kappa, stage_end, lam_s
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
@@ -494,18 +585,19 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     n_ring = 0  # equal ringing-window sub-steps in a row
     # a ringing fin (underdamped first mode): after every event, sub-steps of RING_STEP_RAD / ω_d for
     # RING_WINDOW decay times 1/(ζ1 ω1), while the ringing the event excited lasts
+    # (an overdamped fin: settle windows instead, sub-steps that follow its whip and then its creep, where cheap)
     w1, zeta = _first_mode(p)
-    k = ring_k if ring_k > 0 else _ring_substeps(h, w1, zeta)
+    k = ring_k if ring_k > 0 else _window_substeps(p, h, w1, zeta, n_steps * h)
     h_ring = np.inf
     ring_time = 0.0
     ring_rate = 0.0
     Cw = C.copy()
-    n_stages = len(RING_STAGES)
-    stage_k, stage_kappa, stage_end = _ring_stage_table(h, k, w1, zeta)
-    if k > 1 and RING_WINDOW > 0.0 and 0.0 < zeta < 1.0:
+    stage_k, stage_kappa, stage_end, rate = _window_table(p, h, k, w1, zeta)
+    n_stages = len(stage_k)
+    if rate > 0.0:
         # a whole number of equal sub-steps per whole step: they land on its grid and BDF3 runs on
-        ring_rate = zeta * w1
-        ring_time = RING_WINDOW / ring_rate
+        ring_rate = rate
+        ring_time = stage_end[n_stages - 1] / ring_rate
         h_ring = h / k
         for i in range(n):
             Cw[i] = stage_kappa[0] * C[i]
@@ -555,8 +647,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                 stage += 1
             if stage_k[stage] > 1:
                 h_new = h / stage_k[stage]
-                if cap == h_ring:
-                    cap = h_new
+                if cap == h_ring and h_new <= MAX_STEP_RATIO * h_ring:
+                    cap = h_new  # (a longer jump, a settle window's: the sub-steps grow to it by EVENT_STEP_GROWTH)
                 h_ring = h_new
                 n_ring = 0
                 for i in range(n):
@@ -807,13 +899,16 @@ def default_step_s(prows) -> np.ndarray:
     return np.maximum(h, MIN_DT_S)
 
 
-def ring_substeps(prows, h) -> np.ndarray:
+def ring_substeps(prows, h, duration_s: float = 10.0) -> np.ndarray:
     """Return per kernel row the equal sub-steps per whole step h [s] (scalar or per row) that a
-    ringing window takes, ceil(h ω_d / RING_STEP_RAD) with ω_d = ω1 √(1 − ζ1²) (fin_first_mode);
-    1 (no windows) for an overdamped fin or one whose ringing h already resolves."""
+    ringing window takes, ceil(h ω_d / RING_STEP_RAD) with ω_d = ω1 √(1 − ζ1²) (fin_first_mode),
+    1 (no windows) for one whose ringing h already resolves; for an overdamped fin the first stage of its
+    settle windows in a run of duration_s [s] (_settle_substeps; 1: none)."""
+    prows = np.ascontiguousarray(np.atleast_2d(prows), dtype=float)
     w1, zeta = fin_first_mode(prows)
     h = np.broadcast_to(np.asarray(h, dtype=float), w1.shape)
-    return np.array([_ring_substeps(float(a), float(b), float(c)) for a, b, c in zip(h, w1, zeta)], dtype=np.int64)
+    return np.array([_window_substeps(p, float(a), float(b), float(c), float(duration_s))
+                     for p, a, b, c in zip(prows, h, w1, zeta)], dtype=np.int64)
 
 
 def coarse_steps(h) -> np.ndarray:
@@ -832,13 +927,14 @@ def ring_stages(prow, h=None) -> list[tuple[int, float, float]]:
     h = float(default_step_s(prow)[0] if h is None else h)
     k = int(ring_substeps(prow, h)[0])
     w1, zeta = fin_first_mode(prow)
-    ks, kappa, ends = _ring_stage_table(h, k, float(w1[0]), float(zeta[0]))
+    ks, kappa, ends, _rate = _window_table(np.ascontiguousarray(prow[0], dtype=float), h, k, float(w1[0]),
+                                           float(zeta[0]))
     return [(int(a), float(b), float(c)) for a, b, c in zip(ks, kappa, ends)]
 
 
 def ring_step_s(prows) -> np.ndarray:
-    """Return the sub-step [s] of the ringing windows per kernel row at the default step
-    (default_step_s / ring_substeps); inf where there are no windows."""
+    """Return the first sub-step [s] of the windows (ringing, or settle for an overdamped fin) per kernel
+    row at the default step of a 10-s run (default_step_s / ring_substeps); inf where there are none."""
     h = default_step_s(prows)
     k = ring_substeps(prows, h)
     return np.where(k > 1, h / k, np.inf)
@@ -857,7 +953,7 @@ def refined_steps(prows, duration_s: float, divide: int = 1) -> tuple[np.ndarray
     (the step studies; divide=1 is the default path). Pass them as speeds_serial(prows, h, n_steps,
     ring_k, coarse_m=coarse_m)."""
     n, h = default_steps(prows, duration_s)
-    return h / divide, n * divide, ring_substeps(prows, h), coarse_steps(h)
+    return h / divide, n * divide, ring_substeps(prows, h, duration_s), coarse_steps(h)
 
 
 def n_steps_for(duration_s: float, dt_s: float) -> tuple[int, float]:

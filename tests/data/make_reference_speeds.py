@@ -31,6 +31,12 @@ CASES = [
      (2.454769, 0.103563, 0.03368, 0.003752, 0.004002)),
     ("zeta_0.05_mid", "tank", {"fin_damping_ratio": 0.05}, (2.5, 0.55, 0.025, 0.008, 0.05)),
     ("zeta_0.3_stiff", "tank", {"fin_damping_ratio": 0.3}, (3.0, 0.6, 0.015, 0.004, 0.03)),
+    # slow drifting fish of the random check (step_check seed 2 #24, seed 3 #76): 0.16-0.18 Hz, under
+    # 2 mm/s, where every event's error stays in the speed (the settle windows of docs/model.md section 8)
+    ("slow_drifting_fish", "paper", {},
+     (0.15764262778027002, 0.9033542889698238, 0.03869249540774887, 0.004702280834179911, 0.015402840851829103)),
+    ("slow_fish_short_fin", "paper", {},
+     (0.18234663766237494, 0.8362379347989242, 0.01967280253215034, 0.004018351005834647, 0.014971778108447116)),
 ]
 #: the short solve a test recomputes (seconds), checking the stored table still matches the equations
 SHORT_DURATION_S = 0.3

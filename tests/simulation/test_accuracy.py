@@ -1,6 +1,7 @@
 """The fast path against stored Radau reference speeds of the hard designs: ringing (lightly damped)
-fins of the tank model and of ζ1 = 0.05, 0.17 and 0.3, and the stiffest corner of Table 1
-(K_s 0.1 N·m/rad, 1 × 0.3 cm, 5 Hz, PWR 1). The table (tests/data/reference_speeds.json, written by
+fins of the tank model and of ζ1 = 0.05, 0.17 and 0.3, the stiffest corner of Table 1
+(K_s 0.1 N·m/rad, 1 × 0.3 cm, 5 Hz, PWR 1), and two slow drifting fish of the default model (0.16-0.18 Hz,
+under 2 mm/s: the settle windows). The table (tests/data/reference_speeds.json, written by
 tests/data/make_reference_speeds.py) stores the genes and every model parameter that produced each
 speed; a short solve is recomputed to check that it still matches the equations."""
 
@@ -36,7 +37,8 @@ def test_fast_path_is_within_one_percent_of_the_stored_reference(key):
     h2, n2, k2, c2 = fast.refined_steps(prow, row["duration_s"], 2)  # every step halved, windows' and coarse too
     s2, d2 = fast.speeds_serial(prow, h2, n2, k2, coarse_m=c2)
     ref = row["reference_speed_m_s"]
-    assert not d1.any() and not d2.any() and ref > 5e-3  # swimmers, not numerical residue
+    # swimmers, not numerical residue (the slow drifting fish: 1.7-1.8 mm/s)
+    assert not d1.any() and not d2.any() and ref > (1.5e-3 if row["case"].startswith("slow_") else 5e-3)
     assert s1[0] == pytest.approx(ref, rel=0.01)
     assert s2[0] == pytest.approx(s1[0], rel=0.01)
 

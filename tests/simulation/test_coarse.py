@@ -1,6 +1,6 @@
 """Where the fast path's cost goes down: coarse steps while the root is still (actuator.calm,
 fast.run's coarse_m) and ringing windows in stages (fast.RING_STAGES); docs/model.md, section 8,
-items 8 and 9."""
+items 8 and 5."""
 
 import math
 
