@@ -20,9 +20,10 @@ def register(subparsers) -> None:
     p.add_argument("--duration", type=number, default=10.0, metavar="S", help="simulated time [s] (default 10; at most 60 unless --allow-out-of-range)")
     p.add_argument("--dt", type=number, default=None, metavar="S",
                    help="fixed step of the fast solver [s], at most 0.01 (default: 0.0033, or stroke time / 12 "
-                        "for small fins whose stop-to-stop stroke is shorter, or less for a fin whose first mode "
-                        "rings, and up to 0.0033 where the fin's root is still; see docs/model.md, section 8); ignored "
-                        "with --reference")
+                        "for small fins whose stop-to-stop stroke is shorter, or less after each pulse edge and "
+                        "impact for a fin whose first mode rings and for an overdamped one at a slow drive, and up "
+                        "to 0.0099 where the fin's root is still; see docs/model.md, section 8); ignored with "
+                        "--reference")
     p.add_argument("--reference", action="store_true",
                    help="use the scipy Radau reference solver (seconds per run) instead of the fast path")
     from ._common import add_model_argument

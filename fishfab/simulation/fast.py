@@ -99,8 +99,12 @@ STEPS_PER_STROKE = 12.0
 #: When the fin's first mode is underdamped (ζ1 < 1, it rings after every pulse edge and stop impact),
 #: the sub-steps of the ringing windows (RING_WINDOW) span at most this many radians of the ringing,
 #: h ω1 √(1 − ζ1²) <= RING_STEP_RAD: BDF's numerical damping of it (~(hω)³ per radian) then stays
-#: small against ζ1 (no windows for the overdamped fins of the default model, ζ1 = 1.24)
+#: small against ζ1 (no ringing windows for the overdamped fins of the default model, ζ1 = 1.24; see the
+#: settle windows below)
 RING_STEP_RAD = 0.25
+#: Most sub-steps per whole step in a window (ringing or settle): a step is at most 256 passes of the
+#: sub-step loop in `run`, and a window's k sub-steps plus the growth after an event must fit
+WINDOW_MAX_SUBSTEPS = 128
 #: Ringing windows: after an event (which is what excites the ringing: θ0' or θ0'' jumps), equal
 #: sub-steps resolve the first mode's ringing (h ω_d <= RING_STEP_RAD) for this many decay times
 #: 1/(ζ1 ω1) (amplitude e^-5 < 1 % by the end), then the steps grow back to whole steps; 0 turns them off
@@ -137,18 +141,21 @@ RING_KAPPA_MAX = 1.6
 #: At the default step both are under-resolved (h λ_f up to ~8, h λ_s up to 1.6: a surge-velocity error of
 #: ~1e-5 m/s per event, of either sign), which only a fish that barely moves feels: at ~2 mm/s the body's drag
 #: leaves the error in place for the rest of the run. After every event such a window takes sub-steps of at
-#: most SETTLE_WHIP_STEP / λ_f for SETTLE_WHIP_TIMES / λ_f, then of at most SETTLE_RELAX_STEP / λ_s until
-#: SETTLE_RELAX_TIMES / λ_s (whole numbers of sub-steps per whole step, BDF3) ...
+#: most SETTLE_WHIP_STEP / λ_f for SETTLE_WHIP_TIMES / λ_f (in practice to the next whole step: stages
+#: change at whole steps), then of at most SETTLE_RELAX_STEP / λ_s until SETTLE_RELAX_TIMES / λ_s (whole
+#: numbers of sub-steps per whole step, BDF3) ...
 SETTLE_WHIP_STEP = 0.075
 SETTLE_WHIP_TIMES = 2.5
 SETTLE_RELAX_STEP = 0.25
 SETTLE_RELAX_TIMES = 8.0
 #: ... but only for a drive of fewer than SETTLE_MAX_PERIODS periods in the run (f < 0.3 Hz in 10 s: the runs
-#: that never reach the periodic end, whose 5-s displacement is that of one or two strokes, so that every
-#: event's error counts in full, and whose events are few) ...
-SETTLE_MAX_PERIODS = 3.0
+#: that never reach the periodic end, which needs PERIODIC_MIN_HALVES half periods, whose 5-s displacement
+#: is that of one or two strokes, so that every event's error counts in full, and whose events are few;
+#: a speed moves by up to ~1 % where a design crosses this line) ...
 #: ... and where the windows are cheap: where their sub-steps beyond the whole steps, SETTLE_EVENTS_PER_PERIOD
-#: events a period, are estimated to add at most SETTLE_MAX_COST of the run's whole steps (0 turns them off)
+#: events a period, are estimated to add at most SETTLE_MAX_COST of the run's whole steps (0 turns them off;
+#: a nominal figure: the stages last to whole steps and block coarse steps, and the windowed designs of the
+#: random check cost 1.6-1.9x their work without windows)
 SETTLE_EVENTS_PER_PERIOD = 6.0
 SETTLE_MAX_COST = 0.25
 
@@ -159,6 +166,8 @@ SETTLE_MAX_COST = 0.25
 PERIODIC_TOL = 1.0e-3
 #: ... not before this many half periods (three whole periods: two changes of the displacement per period)
 PERIODIC_MIN_HALVES = 6
+#: The settle windows' drives (above): those with fewer periods in the run than the periodic end needs
+SETTLE_MAX_PERIODS = PERIODIC_MIN_HALVES / 2.0
 #: ... and only when the ring buffer of one period of whole steps holds at most this many entries
 PERIODIC_MAX_BUFFER = 1 << 16
 #: ... and at least this many whole steps per period (fewer only through fast.* far outside Table 1,
@@ -171,13 +180,15 @@ PERIODIC_MAX_RATIO = 0.9
 
 
 def periodic_settings() -> tuple[float, ...]:
-    """Return the settings of the periodic end, the coarse steps and the ringing windows' stages as
-    numbers (what a short probe run may not show of the fast path: the run-folder fingerprint holds them)."""
+    """Return the settings of the periodic end, the coarse steps, the ringing windows' stages and the
+    settle windows as numbers (what a short probe run may not show of the fast path: the run-folder
+    fingerprint holds them)."""
     stages = tuple(float(x) for st in RING_STAGES for x in st)
     return (PERIODIC_TOL, float(PERIODIC_MIN_HALVES), PERIODIC_MAX_RATIO, float(PERIODIC_EXTRAPOLATE),
             float(PERIODIC_MIN_STEPS), COARSE_DT_S, COARSE_AGE, COARSE_RING_RAD, RING_STEP_RAD, RING_WINDOW,
             RING_KAPPA_MAX) + stages + (SETTLE_WHIP_STEP, SETTLE_WHIP_TIMES, SETTLE_RELAX_STEP, SETTLE_RELAX_TIMES,
-                                        SETTLE_MAX_PERIODS, SETTLE_EVENTS_PER_PERIOD, SETTLE_MAX_COST)
+                                        SETTLE_MAX_PERIODS, SETTLE_EVENTS_PER_PERIOD, SETTLE_MAX_COST,
+                                        float(WINDOW_MAX_SUBSTEPS))
 
 #: Largest step [s] a caller may ask for (coarser steps cannot follow a stroke of ~50 ms)
 MAX_DT_S = 1.0e-2
@@ -350,7 +361,7 @@ def _ring_substeps(h, w1, zeta):
     wd2 = 1.0 - zeta * zeta
     if not (wd2 > 0.0 and w1 > 0.0 and zeta > 0.0):
         return 1
-    return max(1, int(math.ceil(h * w1 * math.sqrt(wd2) / RING_STEP_RAD - 1e-9)))
+    return min(WINDOW_MAX_SUBSTEPS, max(1, int(math.ceil(h * w1 * math.sqrt(wd2) / RING_STEP_RAD - 1e-9))))
 
 
 @njit(cache=True)
@@ -365,7 +376,8 @@ def _settle_rates(p, w1, zeta):
 
 @njit(cache=True)
 def _settle_second_k(k, lam_f, lam_s):
-    """Return the sub-steps per whole step of a settle window's second stage when its first takes k."""
+    """Return the sub-steps per whole step of a settle window's second stage when its first takes k, for
+    the whip's rate λ_f and the creep's λ_s [1/s]."""
     return max(1, int(math.ceil(k * (lam_s / SETTLE_RELAX_STEP) / (lam_f / SETTLE_WHIP_STEP) - 1e-9)))
 
 
@@ -379,7 +391,7 @@ def _settle_substeps(p, h, w1, zeta, duration_s):
     if not (lam_f > 0.0 and SETTLE_MAX_COST > 0.0 and p[I_FREQ] > 0.0
             and p[I_FREQ] * duration_s < SETTLE_MAX_PERIODS):
         return 1
-    k = max(1, int(math.ceil(h * lam_f / SETTLE_WHIP_STEP - 1e-9)))
+    k = min(WINDOW_MAX_SUBSTEPS, max(1, int(math.ceil(h * lam_f / SETTLE_WHIP_STEP - 1e-9))))
     if k <= 1:
         return 1
     k2 = _settle_second_k(k, lam_f, lam_s)
@@ -413,6 +425,16 @@ def _coarse_age_steps(age_s, m_max):
 
 
 @njit(cache=True)
+def _coarse_ring_steps(w1, zeta, m_max):
+    """Return how many whole steps a coarse step of a fin with first mode ω1 [rad/s], ζ1 [-] may span
+    while it rings, where one may span m_max at most: COARSE_RING_RAD / ω_d in whole steps of
+    COARSE_DT_S / m_max each (at least 1; m_max where the fin does not ring)."""
+    if not (0.0 < zeta < 1.0 and w1 > 0.0 and m_max > 1):
+        return m_max
+    return max(1, int(COARSE_RING_RAD * m_max / (COARSE_DT_S * w1 * math.sqrt(1.0 - zeta * zeta)) + 1e-9))
+
+
+@njit(cache=True)
 def _ring_stage_table(h, k, w1, zeta):
     """Return the stages of a ringing window for whole steps h [s] cut into k sub-steps at first, first
     mode ω1 [rad/s], damping ratio ζ1 [-]: per stage the sub-steps per whole step, the damper factor κ
@@ -443,13 +465,14 @@ def _ring_stage_table(h, k, w1, zeta):
 
 @njit(cache=True)
 def _window_table(p, h, k, w1, zeta):
-    """Return (sub-steps per whole step, κ, end, rate) of the stages of kernel row p's windows after an
-    event, whole step h [s] cut into k sub-steps in the first stage: the ringing window's stages
+    """Return (sub-steps per whole step, κ [-], end [-], rate [1/s]) of the stages of kernel row p's windows
+    after an event, whole step h [s] cut into k sub-steps in the first stage: the ringing window's stages
     (_ring_stage_table, ends in decay times 1/(ζ1 ω1), rate ζ1 ω1) for ζ1 < 1, the settle window's two
-    (the whip, then the creep; ends in creep times 1/λ_s, rate λ_s, κ 1) for ζ1 >= 1 with k > 1; rate 0:
-    no windows (the ringing table of one sub-step per stage)."""
+    (the whip, then the creep; ends in creep times 1/λ_s, rate λ_s, κ 1) for ζ1 >= 1 with k > 1 (also for a
+    caller's ring_k, unless SETTLE_MAX_COST is 0); rate 0: no windows (the ringing table of one sub-step
+    per stage)."""
     lam_f, lam_s = _settle_rates(p, w1, zeta)
-    if zeta < 1.0 or not (k > 1 and lam_f > 0.0):
+    if zeta < 1.0 or not (k > 1 and lam_f > 0.0 and SETTLE_MAX_COST > 0.0):
         stage_k, stage_kappa, stage_end = _ring_stage_table(h, k, w1, zeta)
         ok = k > 1 and RING_WINDOW > 0.0 and 0.0 < zeta < 1.0
         return stage_k, stage_kappa, stage_end, (zeta * w1 if ok else 0.0)
@@ -526,7 +549,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     BDF2 sub-steps growing by EVENT_STEP_GROWTH back to whole steps. For a fin whose first mode rings
     (ζ1 < 1), the RING_WINDOW decay times after each event are taken in ring_k equal sub-steps per
     whole step (ring_k = 0: ceil(h ω_d / RING_STEP_RAD), see ring_substeps; pass the default's ring_k
-    with a halved h to halve every step).
+    with a halved h to halve every step); for an overdamped one (ζ1 >= 1) ring_k > 1 cuts the settle
+    windows' first stage (ring_k = 0: _settle_substeps for a run of n_steps·h, none for most drives).
     periodic_tol > 0 (PERIODIC_TOL): once the run is periodic (the body's displacement over a whole
     drive period, measured every half period, changed by at most periodic_tol of itself twice in a
     row), the positions returned for n_steps/2 and n_steps are those of the last period repeated
@@ -627,13 +651,10 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     ended = False
     t_end = 0.0
     m_max = coarse_m if coarse_m > 0 else _coarse_steps(h)
-    # a ringing fin's coarse steps resolve its ringing as a window's first sub-steps do, for RING_WINDOW
-    # decay times after each event (in the cells of coarse_m, so that they divide with h)
-    m_ring = m_max
-    ring_full = 0.0
-    if RING_WINDOW > 0.0 and 0.0 < zeta < 1.0 and m_max > 1:
-        ring_full = RING_WINDOW / (zeta * w1)
-        m_ring = max(1, int(COARSE_RING_RAD * m_max / (COARSE_DT_S * w1 * math.sqrt(1.0 - zeta * zeta)) + 1e-9))
+    # a ringing fin's coarse steps span at most COARSE_RING_RAD of its ringing for RING_WINDOW decay times
+    # after each event
+    m_ring = _coarse_ring_steps(w1, zeta, m_max)
+    ring_full = RING_WINDOW / (zeta * w1) if (RING_WINDOW > 0.0 and 0.0 < zeta < 1.0 and w1 > 0.0) else 0.0
     q_a = np.zeros(n)  # the state at the start of a coarse step (for the whole steps it spans)
     v_a = np.zeros(n)
     work = 0  # assemblies of M and F (one per step and corrector pass, one per impact): the run's cost
@@ -794,7 +815,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
             ok = _impact(p, q, v, om_post - om, M, F, rhs, P, VP, AB, chi, chid, S) and ok
             om = om_post
             v[3] = om
-        bad = not ok
+        # (a step the sub-step loop did not finish would skip time: flagged, never a number)
+        bad = not ok or t < t_end - 1e-9 * h
         for i in range(n):
             if not (math.isfinite(q[i]) and math.isfinite(v[i])):
                 bad = True

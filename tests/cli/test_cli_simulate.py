@@ -146,3 +146,18 @@ def test_model_option_uses_the_tank_coefficients_and_prints_an_interval(capsys):
     assert simulate(d, duration_s=0.2, params=tank_model.params).model == "custom"  # no name is guessed
     rc, _out, err = _run(capsys, "--design", "dominated", "--model", "lab")
     assert rc == 2 and "paper or tank or a model file" in err
+
+
+def test_the_help_for_dt_quotes_the_fast_paths_step_limits(capsys):
+    # the help text is written out (the CLI does not import numba to build its parsers): it must follow
+    # the constants it quotes
+    from fishfab.simulation import fast
+
+    try:
+        cli.main(["simulate", "--help"])
+    except SystemExit:
+        pass
+    text = " ".join(capsys.readouterr().out.split())
+    for value in (fast.MAX_DT_S, fast.DEFAULT_DT_S, fast.COARSE_DT_S):
+        assert f"{value:.2g}" in text
+    assert f"stroke time / {fast.STEPS_PER_STROKE:g}" in text

@@ -112,6 +112,17 @@ def test_whole_runs_for_the_fits_take_whole_steps():
     assert np.array_equal(whole, plain) and not np.array_equal(whole, coarse)
 
 
+def test_a_ringing_fins_coarse_steps_span_at_most_coarse_ring_rad_of_its_ringing():
+    m_max, w1, zeta = 3, 20.0, 0.3
+    cell = fast.COARSE_DT_S / m_max
+    m = fast._coarse_ring_steps(w1, zeta, m_max)
+    wd = w1 * math.sqrt(1 - zeta ** 2)
+    assert m * cell * wd <= fast.COARSE_RING_RAD < (m + 1) * cell * wd
+    assert fast._coarse_ring_steps(2000.0, zeta, m_max) == 1  # a stiff fin: whole steps while it rings
+    assert fast._coarse_ring_steps(w1, 1.24, m_max) == m_max  # an overdamped one does not ring
+    assert fast._coarse_ring_steps(w1, zeta, 6) == 2 * m or fast._coarse_ring_steps(w1, zeta, 6) == 2 * m + 1
+
+
 def test_halving_every_step_halves_the_coarse_steps_too():
     prows = _row(SLOW_SMALL)
     h1, n1, k1, c1 = fast.refined_steps(prows, 10.0)
@@ -156,7 +167,7 @@ def test_ringing_windows_come_in_stages_with_longer_sub_steps_as_the_ringing_dec
     light = _row((2.5, 0.55, 0.025, 0.008, 0.05), tank.with_values(fin_damping_ratio=0.05))
     st = fast.ring_stages(light)
     assert any(a[0] == b[0] for a, b in zip(st, st[1:])) and all(1.0 <= s[1] <= fast.RING_KAPPA_MAX for s in st)
-    # the overdamped default model has no windows
+    # the overdamped default model has no ringing windows (and at this 0.46-Hz drive no settle windows)
     assert [s[0] for s in fast.ring_stages(_row(SLOW_SMALL))] == [1] * len(fast.RING_STAGES)
 
 

@@ -71,3 +71,30 @@ def test_the_slow_fish_converges_and_halving_every_step_moves_it_little():
     n, h = fast.default_steps(prow, 10.0)
     plain = fast.speeds_serial(prow, h, n, np.ones(1, dtype=np.int64), with_work=True)
     assert plain[2][0] < work[0] < 2.0 * plain[2][0]
+
+
+def test_the_cost_gate_and_the_sub_step_cap():
+    # the same fin at 0.25 Hz: 2.5 periods in 10 s, but 6 events a period would cost more than
+    # SETTLE_MAX_COST of the run's whole steps: no windows
+    dear = (0.25,) + SLOW_FISH[1:]
+    assert fast.ring_substeps(_row(dear), fast.default_step_s(_row(dear)))[0] == 1
+    # the stiffest fin of Table 1 at 0.15 Hz: a whip of ~2e4 /s; at a caller's 3.3-ms step its windows
+    # would want ~900 sub-steps a whole step, more than one step's sub-step loop holds: capped, and the
+    # run is the default-step run's to 0.5 %
+    from fishfab.simulation import evaluate_batch
+
+    stiff = (0.15, 1.0, 0.01, 0.003, 0.1)
+    assert fast.ring_substeps(_row(stiff), 0.0033)[0] == fast.WINDOW_MAX_SUBSTEPS
+    given = evaluate_batch(np.array([stiff]), dt_s=0.0033, parallel=False)
+    default = evaluate_batch(np.array([stiff]), parallel=False)
+    assert not given.diverged[0] and given.speed_m_s[0] == pytest.approx(default.speed_m_s[0], rel=5e-3)
+
+
+def test_the_default_run_and_the_step_studies_choose_the_same_windows():
+    # run's own choice (ring_k = 0, from n_steps·h) and refined_steps' (from the duration) agree
+    prow = _row(SLOW_FISH)
+    n, h = fast.default_steps(prow, 10.0)
+    h1, n1, k1, c1 = fast.refined_steps(prow, 10.0)
+    a = fast.speeds_serial(prow, h, n, with_work=True)
+    b = fast.speeds_serial(prow, h1, n1, k1, coarse_m=c1, with_work=True)
+    assert k1[0] > 1 and a[0][0] == b[0][0] and a[2][0] == b[2][0]
