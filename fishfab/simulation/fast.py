@@ -662,8 +662,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     while step < n_steps:
         t = step * h
         if t < ring_until and stage < n_stages - 1 and (t - t_event) * ring_rate >= stage_end[stage] - 1e-12:
-            # the next stage of a ringing window: the ringing has decayed, the sub-steps grow (x2 at most
-            # per stage: variable-step BDF2 across the change, then BDF3 again)
+            # the next stage of a window: the ringing (or the whip) has decayed, the sub-steps grow
+            # (variable-step BDF2 across the change, then BDF3 again)
             while stage < n_stages - 1 and (t - t_event) * ring_rate >= stage_end[stage] - 1e-12:
                 stage += 1
             if stage_k[stage] > 1:

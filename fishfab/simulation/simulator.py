@@ -137,6 +137,13 @@ def _steps(prows, duration_s: float, dt_s: float | None):
     return np.full(k, n, dtype=np.int64), np.full(k, h)
 
 
+def _coarse_m(dt_s: float | None, periodic: bool = True) -> int:
+    """Return fast.run's coarse_m for a run: 0 (the default rule) or 1 (every step a whole step) where a
+    step is given (--dt, dt_s [s]) or the run is a whole one (periodic=False, the fits' smooth response:
+    a coarse step's length is a discrete choice that moves with the actuator coefficients)."""
+    return 0 if (dt_s is None and periodic) else 1
+
+
 def _model_params(model: Model | None, params) -> tuple:
     """Return (parameters, model name) of a call given a Model, a bare ModelParameters, or neither."""
     if model is not None and params is not None:
@@ -195,9 +202,8 @@ def simulate(design: Design, duration_s: float = 10.0, dt_s: float | None = None
         rv = np.zeros((nrec, n))
         # ring_k 0 (the default rule) passed explicitly: the same argument types as the batch kernels' call
         # of fast.run, so a first `simulate` and a first batch (the interval) share one compilation
-        # coarse_m 0 (the default rule) or 1 (a step given: no coarse steps)
         xh, yh, xe, ye, div, _t_run, _work = fast.run(prow, h, n_steps, every, rq, rv, np.zeros(n), 0, fast.PERIODIC_TOL,
-                                               0 if dt_s is None else 1)
+                                               _coarse_m(dt_s))
         if div:
             raise SimulationError(f"design {design.label}: the simulation diverged (non-finite or runaway state); "
                                   f"try a smaller --dt than {h:g} s or the --reference solver")
@@ -272,9 +278,7 @@ def evaluate_batch(genes, duration_s: float = 10.0, dt_s: float | None = None,
     n_steps, h = _steps(prows, duration_s, dt_s)
     _check_steps(g[:, 0], n_steps, h, duration_s)
     tol = fast.PERIODIC_TOL if periodic else 0.0
-    # a step given (--dt) is every whole step, and so is a whole run (periodic=False, the fits' smooth
-    # response): a coarse step's length is a discrete choice that moves with the actuator coefficients
-    coarse = 0 if (dt_s is None and periodic) else 1
+    coarse = _coarse_m(dt_s, periodic)
     use_threads = _may_use_threads() if parallel is None else bool(parallel)
     if use_threads and len(g) > 1:
         with _parallel_lock:
