@@ -23,6 +23,10 @@ def register(subparsers) -> None:
     p.add_argument("--reference-designs", type=integer, default=16, metavar="N",
                    help="designs also solved with the reference for the accuracy figure (default 16; 0 skips)")
     p.add_argument("--seed", type=integer, default=BENCH_SEED, help=f"seed of the random designs (default {BENCH_SEED})")
+    # (the default lives in fishfab.studies.bench.REPEATS, which loads the simulator: not at parser build)
+    p.add_argument("--repeats", type=integer, default=None, metavar="R",
+                   help="timed passes over the designs per model; the CPU time reported is their median "
+                        "(default 5; all of them in --json's ms_per_eval_passes)")
     from ._common import add_model_argument
     add_model_argument(p, default=None,
                        role="the fast path's cost and accuracy depend on it (a ringing fin needs finer steps); "
@@ -42,18 +46,22 @@ def run(args) -> int:
         raise DesignError(f"--seed must be a whole number >= 0, got {args.seed}")
     if args.designs < 1:
         raise DesignError(f"--designs must be at least 1, got {args.designs}")
+    if args.repeats is not None and args.repeats < 1:
+        raise DesignError(f"--repeats must be at least 1, got {args.repeats}")
     if not 0 <= args.reference_designs <= args.designs:
         raise DesignError(f"--reference-designs must lie in 0 to --designs ({args.designs}), "
                           f"got {args.reference_designs}")
     models = None if args.model is None else [model_from_args(args)]
-    out = run_bench(args.designs, args.reference_designs, args.seed, progress=True, models=models)  # tqdm: stderr
+    out = run_bench(args.designs, args.reference_designs, args.seed, progress=True, models=models,
+                    repeats=args.repeats)  # tqdm: stderr
     if args.json:
         print_json(out)
         return 0
     print(f"fast path, {out['designs']} random designs (seed {out['seed']}), {out['threads']} threads:")
     for name, fig in out["by_model"].items():
         print(f"model {name} (steps {fig['min_dt_s']:g} to {fig['dt_s']:g} s):")
-        print(f"  {fig['ms_per_eval']:.2f} ms CPU per 10-s evaluation (one core); runs end periodic after "
+        print(f"  {fig['ms_per_eval']:.2f} ms CPU per 10-s evaluation (one core; median of {out['repeats']} passes, "
+              f"fastest {fig['ms_per_eval_min']:.2f}); runs end periodic after "
               f"{100 * fig['simulated_fraction']:.0f} % of the time on average ({fig['ms_per_eval_whole_run']:.2f} ms "
               f"integrated to the end)")
         print(f"  {fig['assemblies_per_eval']:.0f} assemblies of the equations per evaluation "

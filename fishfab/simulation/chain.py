@@ -63,6 +63,24 @@ def n_dof(n_segments: int) -> int:
     return n_segments + 3
 
 
+#: Joint angles up to this [rad] turn the segment tangents by series for their sine and cosine
+#: (small_cos_sin) instead of two library calls per segment (the calls were 0.12 µs of a 0.5-µs
+#: assembly of F)
+SMALL_JOINT_RAD = 0.5
+
+
+@njit(cache=True, inline="always")
+def small_cos_sin(x):
+    """Return (cos x, sin x) for |x| <= SMALL_JOINT_RAD [rad] by their Taylor series to the x^14 and x^13
+    terms (truncation error under 1e-18 and 3e-17 at 0.5 rad, below rounding)."""
+    x2 = x * x
+    c = 1.0 + x2 * (-1.0 / 2.0 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 + x2 * (
+        -1.0 / 3628800.0 + x2 * (1.0 / 479001600.0 + x2 * (-1.0 / 87178291200.0)))))))
+    sn = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362880.0 + x2 * (
+        -1.0 / 39916800.0 + x2 * (1.0 / 6227020800.0)))))))
+    return c, sn
+
+
 @njit(cache=True)
 def kinematics(q, v, p, P, VP, AB, chi, chid):
     """Fill joint points P (N+1, 2) [m], their velocities VP [m/s] and velocity-product
@@ -84,12 +102,20 @@ def kinematics(q, v, p, P, VP, AB, chi, chid):
     AB[0, 1] = c * r * r * sp
     ang = psi + math.pi + q[3]
     angd = r + v[3]
+    mx = math.cos(ang)
+    my = math.sin(ang)
     for s in range(nseg):
         if s > 0:
-            ang += q[3 + s]
+            qj = q[3 + s]
+            ang += qj
             angd += v[3 + s]
-        mx = math.cos(ang)
-        my = math.sin(ang)
+            if abs(qj) <= SMALL_JOINT_RAD:
+                # the previous segment's tangent turned by the joint angle (its sine and cosine by series)
+                cq, sq = small_cos_sin(qj)
+                mx, my = mx * cq - my * sq, my * cq + mx * sq
+            else:
+                mx = math.cos(ang)
+                my = math.sin(ang)
         chi[s, 0] = ang
         chi[s, 1] = mx
         chi[s, 2] = my
@@ -397,6 +423,69 @@ def assemble_fast(q, v, p, M, F, P, VP, AB, chi, chid, S, need_M=True):
         for k in range(n):
             for l in range(k + 1, n):
                 M[l, k] = M[k, l]
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def mass_times(q, p, x, out, P, chi, W):
+    """Fill out (n,) with M(q) x, the mass matrix of assemble_fast times a vector x (units of M times
+    those of x), in O(N) without forming M: the joint points P (N+1, 2) [m] and segment angles chi
+    (N, 3) must be those of q (as kinematics, or an assembly at q, left them); W (at least N rows of 3) is
+    scratch.
+
+    M x is the generalized force of the inertia of the velocity field J x: per segment s, with U_s the
+    velocity of its root and Ω_s its rate under x, the point force μ_s Δ U + (m Δ A + (m + μ_s) Δ²/2 Ω) n̂
+    at the root and the moment (m + μ_s)(Δ²/2 A + Δ³/3 Ω), A = U·n̂ (m the added and μ_s the structural
+    mass per unit length [kg/m], Δ the segment length [m]); plus the body's and the magnet's terms
+    (body_terms)."""
+    nseg, n, d, d2, d3, madd, ms, mt, cdf = fin_constants(p)
+    psi = q[2]
+    cp = math.cos(psi)
+    sp = math.sin(psi)
+    # the root's velocity under x: translation plus the body's rotation about its centre of mass
+    ux = x[0] - x[2] * (P[0, 1] - q[1])
+    uy = x[1] + x[2] * (P[0, 0] - q[0])
+    om = x[2] + x[3]
+    fx = 0.0
+    fy = 0.0
+    for s in range(nseg):
+        if s > 0:
+            om += x[3 + s]
+        mx = chi[s, 1]
+        my = chi[s, 2]
+        nx = -my
+        ny = mx
+        a = ux * nx + uy * ny
+        gn = madd * d * a + mt * d2 * om
+        gx = ms * d * ux + gn * nx
+        gy = ms * d * uy + gn * ny
+        W[s, 0] = gx
+        W[s, 1] = gy
+        # moment about the origin of the point force at the root, plus the segment's own moment
+        W[s, 2] = P[s, 0] * gy - P[s, 1] * gx + mt * (d2 * a + d3 * om)
+        fx += gx
+        fy += gy
+        ux += d * om * nx
+        uy += d * om * ny
+    out[0] = fx
+    out[1] = fy
+    # angles: Σ over the segments distal to the pivot O_k of (moment about the origin) − O_k × force
+    sgx = 0.0
+    sgy = 0.0
+    smo = 0.0
+    for s in range(nseg - 1, -1, -1):
+        sgx += W[s, 0]
+        sgy += W[s, 1]
+        smo += W[s, 2]
+        if s >= 1:
+            out[3 + s] = smo - (P[s, 0] * sgy - P[s, 1] * sgx)
+    out[3] = smo - (P[0, 0] * sgy - P[0, 1] * sgx)
+    out[2] = smo - (q[0] * sgy - q[1] * sgx)
+    mxb = p[I_MX]
+    myb = p[I_MY]
+    out[0] += (mxb * cp * cp + myb * sp * sp) * x[0] + (mxb - myb) * cp * sp * x[1]
+    out[1] += (mxb - myb) * cp * sp * x[0] + (mxb * sp * sp + myb * cp * cp) * x[1]
+    out[2] += (p[I_JB] + p[I_IMAG]) * x[2] + p[I_IMAG] * x[3]
+    out[3] += p[I_IMAG] * (x[2] + x[3])
 
 
 @njit(cache=True)

@@ -17,14 +17,19 @@ dampers) are diagonal in joint coordinates and taken implicitly, so the stiffest
   The fin whips after them on its own fast time scale, so the history restarts with an implicit-Euler
   sub-step of h/4, then variable-step BDF2 sub-steps growing by 1.5 back to whole steps.
 - A corrector pass (F re-evaluated at the new state, same factorisation) on every step but the BDF3
-  ones.
+  ones and those inside a ringing window.
 - Ringing windows: a fin whose first mode is underdamped (ζ1 < 1) rings after every event, and the
   ringing acts on the swimming through the nonlinear fluid forces, so it is resolved in time, but only
   while it lasts: for RING_WINDOW decay times 1/(ζ1 ω1) after each event the whole steps are cut
   into k equal sub-steps (h ω_d / k <= RING_STEP_RAD), taken with BDF3, in stages of longer
-  sub-steps as the ringing decays (RING_STAGES), then grow back.
+  sub-steps as the ringing decays (RING_STAGES), then grow back; the window's other sub-steps take no
+  corrector pass (WINDOW_CORRECTIONS).
 - Settle windows: an overdamped fin (ζ1 >= 1) whips and creeps back after every event; for slow drives
   (fewer than SETTLE_MAX_PERIODS periods in the run), the same machinery resolves both (SETTLE_*).
+- Factor reuse: a BDF3 step whose matrix differs from an earlier step's only by the drift of M̃ (the same
+  γ, the fin turned by at most REUSE_TURN_RAD since) is solved with that step's Cholesky factor by one
+  pass of iterative refinement from the predicted velocity (M̃ times a vector in O(N), chain.mass_times):
+  no assembly of M̃, no factorisation; consistent, since the residual is that of the step's own system.
 - Coarse steps: where the root is still (actuator.calm), one step spans several whole steps, up to
   COARSE_DT_S, COARSE_AGE of the time since the last event and, for a ringing fin, COARSE_RING_RAD
   of its ringing.
@@ -43,7 +48,7 @@ import numpy as np
 from numba import njit, prange
 
 from .actuator import advance, calm
-from .chain import _NS, FASTMATH, apply_clamps, assemble_fast, linear_diagonal, prescribe_actuator
+from .chain import _NS, FASTMATH, apply_clamps, assemble_fast, linear_diagonal, mass_times, prescribe_actuator
 from .parameters import (
     I_CJ,
     I_CLAMP_BODY,
@@ -75,6 +80,19 @@ SPLIT_CORRECTIONS = 1
 #: ... and on BDF3 steps, whose cubically extrapolated forces are already accurate enough: none (the
 #: random check of docs/model.md, section 8, is as accurate without it, and it is a third of the cost)
 BDF3_CORRECTIONS = 0
+#: ... and on the sub-steps inside a ringing window (after its events, and where its stages change): none
+#: (the window's sub-steps resolve the fin's whip already; the random check of docs/model.md, section 8,
+#: item 10, is as accurate without them; a settle window's, an overdamped fin's, keep theirs)
+WINDOW_CORRECTIONS = 0
+#: BDF3 steps reuse the Cholesky factor of an earlier step's matrix (same γ and dampers) for up to this many
+#: steps in a row, solving their own system by iterative refinement from the predicted velocity
+#: (_reused_step: no assembly of M̃, no factorisation); 0 factors every step ...
+FACTOR_REUSE = 16
+#: ... with this many refinement passes (each a product with M̃, mass_times, and a solve with the old factor) ...
+REUSE_REFINE = 1
+#: ... while no segment of the fin nor the body has turned by more than this [rad] since the factored step
+#: (M̃ depends on the configuration through these angles only; _turned)
+REUSE_TURN_RAD = 0.02
 #: Highest BDF order, used once the last two steps were whole steps of the same smooth stretch
 #: (BDF3 is A(86°)-stable, enough for the fin's damped modes at the steps the rule below gives);
 #: 2 gives the plain variable-step BDF2 scheme
@@ -100,8 +118,9 @@ STEPS_PER_STROKE = 12.0
 #: the sub-steps of the ringing windows (RING_WINDOW) span at most this many radians of the ringing,
 #: h ω1 √(1 − ζ1²) <= RING_STEP_RAD: BDF's numerical damping of it (~(hω)³ per radian) then stays
 #: small against ζ1 (no ringing windows for the overdamped fins of the default model, ζ1 = 1.24; see the
-#: settle windows below)
-RING_STEP_RAD = 0.25
+#: settle windows below); 0.35 rather than the earlier 0.25 with the stages below (docs/model.md, section 8,
+#: item 10: 26 % fewer assemblies for the tank model, its random check within 0.38 %)
+RING_STEP_RAD = 0.35
 #: Most sub-steps per whole step in a window (ringing or settle): a step is at most 256 passes of the
 #: sub-step loop in `run`, and a window's k sub-steps plus the growth after an event must fit
 WINDOW_MAX_SUBSTEPS = 128
@@ -128,7 +147,8 @@ COARSE_RING_RAD = 0.1
 #: ... in stages: (share of the window, sub-step multiple) each; the ringing's amplitude falls by e per
 #: decay time, and the error a sub-step leaves on it grows with the sub-step, so later stages of the
 #: window take longer sub-steps (κ for each, see bdf3_damping_factor); ((1, 1),): one stage of equal sub-steps
-RING_STAGES = ((1.5, 1), (1.5, 2), (2.0, 4))
+#: (one decay time each at 1x and 2x, then three at 4x; before: 1.5, 1.5 and 2 with RING_STEP_RAD 0.25)
+RING_STAGES = ((1.0, 1), (1.0, 2), (3.0, 4))
 RING_STAGES_TOTAL = sum(s[0] for s in RING_STAGES)
 #: ... a later stage only where BDF3's damping of the ringing at its sub-step needs at most this
 #: correction κ (bdf3_damping_factor): beyond it (e.g. 0.8 rad per sub-step at ζ1 <= 0.15) BDF3 is close
@@ -180,15 +200,16 @@ PERIODIC_MAX_RATIO = 0.9
 
 
 def periodic_settings() -> tuple[float, ...]:
-    """Return the settings of the periodic end, the coarse steps, the ringing windows' stages and the
-    settle windows as numbers (what a short probe run may not show of the fast path: the run-folder
+    """Return the settings of the periodic end, the coarse steps, the ringing windows' stages, the
+    settle windows and the factor reuse as numbers (what a short probe run may not show of the fast path: the run-folder
     fingerprint holds them)."""
     stages = tuple(float(x) for st in RING_STAGES for x in st)
     return (PERIODIC_TOL, float(PERIODIC_MIN_HALVES), PERIODIC_MAX_RATIO, float(PERIODIC_EXTRAPOLATE),
             float(PERIODIC_MIN_STEPS), COARSE_DT_S, COARSE_AGE, COARSE_RING_RAD, RING_STEP_RAD, RING_WINDOW,
             RING_KAPPA_MAX) + stages + (SETTLE_WHIP_STEP, SETTLE_WHIP_TIMES, SETTLE_RELAX_STEP, SETTLE_RELAX_TIMES,
                                         SETTLE_MAX_PERIODS, SETTLE_EVENTS_PER_PERIOD, SETTLE_MAX_COST,
-                                        float(WINDOW_MAX_SUBSTEPS))
+                                        float(WINDOW_MAX_SUBSTEPS), float(WINDOW_CORRECTIONS), float(FACTOR_REUSE),
+                                        float(REUSE_REFINE), REUSE_TURN_RAD)
 
 #: Largest step [s] a caller may ask for (coarser steps cannot follow a stroke of ~50 ms)
 MAX_DT_S = 1.0e-2
@@ -299,6 +320,55 @@ def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, M, F, K, C, rhs
         q[3] = th_new
         v[3] = om_new
     return ok
+
+
+@njit(cache=True, error_model=ERROR_MODEL)
+def _turned(qa, qb, nseg):
+    """Return the largest angle [rad] by which a fin segment (or the body) is turned between configurations qa
+    and qb: max over s of |Δψ + Δθ0 + Σ_{j<=s} Δq_j|."""
+    a = qa[2] - qb[2]
+    big = abs(a)
+    a += qa[3] - qb[3]
+    big = max(big, abs(a))
+    for s in range(1, nseg):
+        a += qa[3 + s] - qb[3 + s]
+        big = max(big, abs(a))
+    return big
+
+
+@njit(cache=True, error_model=ERROR_MODEL)
+def _reused_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, L, F, K, C, rhs, P, VP, AB, chi, chid, S, W, x,
+                 refine):
+    """The step of _implicit_step, (M̃ + γC + γ²K) v = M̃ v̂ + γ(F̃ − K q̂), solved without forming or factoring
+    its matrix: from the predicted velocity ṽ (vt), `refine` passes of iterative refinement
+    v ← v + L⁻¹ r with the residual r = M̃ (v̂ − v) + γ (F̃ − K q̂ − (C + γK) v) (M̃ v by mass_times) and L the
+    factor of an earlier step's matrix (left in M by _implicit_step). The result does not depend on L
+    beyond the error left after `refine` passes, |I − L⁻¹A| times the predictor's. Writes q, v."""
+    n = q.shape[0]
+    qt[3] = th_new
+    vt[3] = om_new
+    assemble_fast(qt, vt, p, L, F, P, VP, AB, chi, chid, S, n < 0)  # F only (a runtime False, see _implicit_step)
+    clamp_body = p[I_CLAMP_BODY] > 0.5
+    for i in range(n):
+        v[i] = vt[i]
+    for _it in range(refine):
+        for i in range(n):
+            x[i] = vh[i] - v[i]
+        mass_times(qt, p, x, rhs, P, chi, W)
+        for i in range(n):
+            rhs[i] += gam * (F[i] - K[i] * qh[i] - (C[i] + gam * K[i]) * v[i])
+        rhs[3] = 0.0
+        if clamp_body:
+            rhs[0] = 0.0
+            rhs[1] = 0.0
+            rhs[2] = 0.0
+        _cholesky_backsolve(L, rhs, n)
+        for i in range(n):
+            v[i] += rhs[i]
+    for i in range(n):
+        q[i] = qh[i] + gam * v[i]
+    q[3] = th_new
+    v[3] = om_new
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
@@ -537,7 +607,7 @@ def periodic_tail(rb, h, g_now, base, period, dx, dy, cx, cy, r, tau):
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
-def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.0, coarse_m=0):
+def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.0, coarse_m=0, factor_reuse=-1):
     """Integrate one design (kernel row p) for n_steps of h [s] from rest at configuration q0.
 
     Returns (X, Y) [m] at n_steps/2 and at n_steps, a diverged flag, and the time [s] integrated
@@ -561,6 +631,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     root's slowness allows, growing by at most 2 per step, at most COARSE_AGE of the time since the last
     event (_coarse_age_steps) and never across a pulse edge or n_steps/2;
     the whole steps they span are filled in (ring buffer, recorded rows) by cubic Hermite interpolation.
+    factor_reuse: how many BDF3 steps in a row may reuse a factored matrix (_reused_step; -1: the default,
+    FACTOR_REUSE; 0: every step factors its own, as the fits' whole runs do).
     """
     nseg = int(p[I_NSEG])
     n = nseg + 3
@@ -587,6 +659,16 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     S = np.zeros((nseg + 1, _NS))
     mvh = np.zeros(n)
     col3 = np.zeros(n)
+    W = np.zeros((nseg + 1, 4))
+    xr = np.zeros(n)
+    # the factor left in M by the last full step: whether it is there, its γ, whether with the window's
+    # dampers Cw, and how many steps have reused it
+    fac_ok = False
+    fac_gam = 0.0
+    fac_w = False
+    fac_age = 0
+    q_fac = np.zeros(n)  # the configuration M̃ was factored at
+    reuse_max = FACTOR_REUSE if factor_reuse < 0 else factor_reuse
     th = q[3]
     om = 0.0
     pinned = np.int64(0)  # (int64 from the start: a literal 0 would compile the actuator kernels twice)
@@ -626,6 +708,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
         for i in range(n):
             Cw[i] = stage_kappa[0] * C[i]
     h_ring0 = h_ring
+    ringing = 0.0 < zeta < 1.0 and ring_rate > 0.0  # (a ringing window, not a settle window)
     stage = 0
     t_event = 0.0
     floor = EVENT_STEP_FRACTION * min(h, h_ring)
@@ -657,7 +740,9 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     ring_full = RING_WINDOW / (zeta * w1) if (RING_WINDOW > 0.0 and 0.0 < zeta < 1.0 and w1 > 0.0) else 0.0
     q_a = np.zeros(n)  # the state at the start of a coarse step (for the whole steps it spans)
     v_a = np.zeros(n)
-    work = 0  # assemblies of M and F (one per step and corrector pass, one per impact): the run's cost
+    # assemblies of M and F (one per step and corrector pass, one per impact; of F alone in a corrector pass
+    # and in a step that reuses a factor, which costs about 0.6 of a full one): the run's cost
+    work = 0
     step = 0
     while step < n_steps:
         t = step * h
@@ -672,6 +757,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                     cap = h_new  # (a longer jump, a settle window's: the sub-steps grow to it by EVENT_STEP_GROWTH)
                 h_ring = h_new
                 n_ring = 0
+                fac_ok = False
                 for i in range(n):
                     Cw[i] = stage_kappa[stage] * C[i]
             else:
@@ -739,6 +825,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                 elif have_history and dt <= MAX_STEP_RATIO * h_hist:
                     # variable-step BDF2 with ratio w = dt / h_hist: sub-steps before an event and after one
                     hs = H if whole else dt
+                    if not whole and ringing and t < ring_until:
+                        corr = WINDOW_CORRECTIONS
                     w = hs / h_hist
                     c1 = (1.0 + w) * (1.0 + w) / (1.0 + 2.0 * w)
                     c2 = w * w / (1.0 + 2.0 * w)
@@ -751,7 +839,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                 else:
                     # implicit Euler: the first sub-step after an event (no smooth history)
                     gam = dt
-                    corr = SPLIT_CORRECTIONS
+                    corr = WINDOW_CORRECTIONS if (ringing and t < ring_until) else SPLIT_CORRECTIONS
                     for i in range(n):
                         qt[i] = q[i]
                         vt[i] = v[i]
@@ -763,8 +851,24 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                     qp[i] = q[i]
                     vp[i] = v[i]
                 work += 1 + corr
-                ok = _implicit_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, M, F, K, Cw if bdf3_ring else C, rhs,
-                                    P, VP, AB, chi, chid, S, corr, mvh, col3) and ok
+                qt[3] = th_a
+                # a BDF3 step whose matrix differs from the factored one only by M̃'s drift: the old factor,
+                # refined (the γ of equal sub-steps differs in its last digits)
+                if (corr == 0 and fac_ok and fac_age < reuse_max and fac_w == bdf3_ring
+                        and abs(gam - fac_gam) <= 1e-6 * gam and (bdf3_whole or bdf3_ring)
+                        and _turned(qt, q_fac, nseg) <= REUSE_TURN_RAD):
+                    _reused_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, M, F, K, Cw if bdf3_ring else C, rhs,
+                                 P, VP, AB, chi, chid, S, W, xr, REUSE_REFINE)
+                    fac_age += 1
+                else:
+                    for i in range(n):
+                        q_fac[i] = qt[i]  # (before the step: its corrector passes overwrite qt)
+                    fac_ok = _implicit_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, M, F, K, Cw if bdf3_ring else C,
+                                            rhs, P, VP, AB, chi, chid, S, corr, mvh, col3)
+                    ok = fac_ok and ok
+                    fac_gam = gam
+                    fac_w = bdf3_ring
+                    fac_age = 0
                 if whole:
                     n_whole = n_whole + 1 if (have_history and h_hist == H) else 1
                 else:
@@ -793,6 +897,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
             have_history = False
             n_whole = 0
             n_ring = 0
+            fac_ok = False  # (the window's dampers restart, an impact assembles M anew)
             cap = floor
             ring_until = t + ring_time
             t_event = t
@@ -986,12 +1091,12 @@ def n_steps_for(duration_s: float, dt_s: float) -> tuple[int, float]:
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
-def _speed_one(p, h, n_steps, ring_k, periodic_tol, coarse_m):
+def _speed_one(p, h, n_steps, ring_k, periodic_tol, coarse_m, factor_reuse):
     dummy = np.zeros((1, 1))
     # record_every as int64, not the literal 0: a literal would make numba compile `run` a second time
     # (Literal[int](0) is its own type), next to the one `simulate` calls from Python (about 4 s cold)
     xh, yh, xe, ye, div, t_run, work = run(p, h, n_steps, np.int64(0), dummy, dummy, np.zeros(int(p[I_NSEG]) + 3),
-                                     ring_k, periodic_tol, coarse_m)
+                                     ring_k, periodic_tol, coarse_m, factor_reuse)
     t_half = 0.5 * n_steps * h
     if div:
         return np.nan, True, t_run, work
@@ -999,7 +1104,7 @@ def _speed_one(p, h, n_steps, ring_k, periodic_tol, coarse_m):
 
 
 @njit(cache=True, parallel=True, error_model=ERROR_MODEL)
-def _speeds_parallel(prows, h, n_steps, ring_k, periodic_tol, coarse_m):
+def _speeds_parallel(prows, h, n_steps, ring_k, periodic_tol, coarse_m, factor_reuse):
     n = prows.shape[0]
     speed = np.empty(n)
     div = np.zeros(n, dtype=np.bool_)
@@ -1007,11 +1112,11 @@ def _speeds_parallel(prows, h, n_steps, ring_k, periodic_tol, coarse_m):
     work = np.zeros(n, dtype=np.int64)
     for i in prange(n):
         speed[i], div[i], t_run[i], work[i] = _speed_one(prows[i], h[i], n_steps[i], ring_k[i], periodic_tol,
-                                                         coarse_m[i])
+                                                         coarse_m[i], factor_reuse)
     return speed, div, t_run, work
 
 
-def _speeds_serial(prows, h, n_steps, ring_k, periodic_tol, coarse_m):
+def _speeds_serial(prows, h, n_steps, ring_k, periodic_tol, coarse_m, factor_reuse):
     """The rows one after the other on this thread, each through `run` itself: the entry `simulate`
     compiles, so a first batch after a first `simulate` (a tank model's interval) compiles nothing
     more (a compiled loop over the rows took another 3-5 s of compilation); the call costs ~10 µs a row."""
@@ -1025,20 +1130,21 @@ def _speeds_serial(prows, h, n_steps, ring_k, periodic_tol, coarse_m):
         p = prows[i]
         hi, ni = float(h[i]), int(n_steps[i])
         xh, yh, xe, ye, d, t_run[i], work[i] = run(p, hi, ni, 0, dummy, dummy, np.zeros(int(p[I_NSEG]) + 3),
-                                                   int(ring_k[i]), periodic_tol, int(coarse_m[i]))
+                                                   int(ring_k[i]), periodic_tol, int(coarse_m[i]), factor_reuse)
         div[i] = d
         speed[i] = np.nan if d else math.sqrt((xe - xh) ** 2 + (ye - yh) ** 2) / (0.5 * ni * hi)
     return speed, div, t_run, work
 
 
-def _per_row(prows, h, n_steps, ring_k=None, periodic_tol=None, coarse_m=None):
+def _per_row(prows, h, n_steps, ring_k=None, periodic_tol=None, coarse_m=None, factor_reuse=None):
     n = len(prows)
     h = np.broadcast_to(np.asarray(h, dtype=float), (n,)).copy()
     n_steps = np.broadcast_to(np.asarray(n_steps, dtype=np.int64), (n,)).copy()
     ring_k = np.broadcast_to(np.asarray(0 if ring_k is None else ring_k, dtype=np.int64), (n,)).copy()
     tol = PERIODIC_TOL if periodic_tol is None else float(periodic_tol)
     coarse_m = np.broadcast_to(np.asarray(0 if coarse_m is None else coarse_m, dtype=np.int64), (n,)).copy()
-    return np.ascontiguousarray(prows, dtype=float), h, n_steps, ring_k, tol, coarse_m
+    reuse = FACTOR_REUSE if factor_reuse is None else int(factor_reuse)
+    return np.ascontiguousarray(prows, dtype=float), h, n_steps, ring_k, tol, coarse_m, reuse
 
 
 def _out(speed, div, t_run, work, with_time, with_work):
@@ -1046,20 +1152,22 @@ def _out(speed, div, t_run, work, with_time, with_work):
 
 
 def speeds_parallel(prows, h, n_steps, ring_k=None, periodic_tol=None, with_time=False, coarse_m=None,
-                    with_work=False):
+                    with_work=False, factor_reuse=None):
     """Return speeds [m/s] (NaN where diverged) and diverged flags for every kernel row, on all numba
     threads; h [s], n_steps, ring_k and coarse_m (see run; default from h) are scalars or one per row;
     periodic_tol (see run) defaults to PERIODIC_TOL, 0 integrates every step. with_time=True adds the
     simulated time [s] each run integrated (less than n_steps·h where it ended periodic), with_work=True
-    (after it) the assemblies of M and F each run took (its cost in units of about 1 µs, free of the
-    machine's load)."""
-    speed, div, t_run, work = _speeds_parallel(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m))
+    (after it) the assemblies of M and F each run took (its cost in units of about 1-2 µs, free of the
+    machine's load; a step that reuses a factor assembles F alone and counts as one); factor_reuse (see run) defaults to FACTOR_REUSE, 0 factors every step."""
+    speed, div, t_run, work = _speeds_parallel(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m,
+                                                         factor_reuse))
     return _out(speed, div, t_run, work, with_time, with_work)
 
 
 def speeds_serial(prows, h, n_steps, ring_k=None, periodic_tol=None, with_time=False, coarse_m=None,
-                  with_work=False):
+                  with_work=False, factor_reuse=None):
     """Return speeds [m/s] (NaN where diverged) and diverged flags for every kernel row, one thread;
-    h [s], n_steps, ring_k, periodic_tol, with_time, coarse_m and with_work as for speeds_parallel."""
-    speed, div, t_run, work = _speeds_serial(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m))
+    h [s], n_steps, ring_k, periodic_tol, with_time, coarse_m, with_work and factor_reuse as for speeds_parallel."""
+    speed, div, t_run, work = _speeds_serial(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m,
+                                                       factor_reuse))
     return _out(speed, div, t_run, work, with_time, with_work)
