@@ -1084,8 +1084,8 @@ def refined_steps(prows, duration_s: float, divide: int = 1) -> tuple[np.ndarray
 
 
 def n_steps_for(duration_s: float, dt_s: float) -> tuple[int, float]:
-    """Return (even number of steps, step [s]) that divide duration_s exactly, step <= dt_s."""
-    n = int(math.ceil(duration_s / dt_s - 1e-9))
+    """Return (even number of steps, at least 2, step [s]) that divide duration_s exactly, step <= dt_s."""
+    n = max(1, int(math.ceil(duration_s / dt_s - 1e-9)))
     n += n % 2
     return n, duration_s / n
 

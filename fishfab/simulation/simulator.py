@@ -40,6 +40,9 @@ RECORD_INTERVAL_S = 2.0e-3
 #: Longest simulated time [s] the CLI and the evolution accept without --allow-out-of-range (the paper
 #: simulates 10 s; six times that is room for longer looks, at a few hundred ms per design).
 DURATION_LIMIT_S = 60.0
+#: Shortest simulated time [s]: two of the fast path's smallest steps (a shorter run has no step to take;
+#: 3e-179 s once reached a division by zero through a step count of 0)
+MIN_DURATION_S = 2.0 * fast.MIN_DT_S
 #: Most fast-path steps one simulation may take, whatever the options (about 20 s on one core): bounds
 #: the time of a run with --allow-out-of-range and of a very small --dt.
 MAX_STEPS = 2_000_000
@@ -90,6 +93,9 @@ def electrical_power_w(pwr, params: ModelParameters = DEFAULT_PARAMETERS):
 def _check_physical(genes: np.ndarray, duration_s: float) -> None:
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise DesignError(f"duration must be a positive number of seconds, got {duration_s!r}")
+    if duration_s < MIN_DURATION_S:
+        raise DesignError(f"duration must be at least {MIN_DURATION_S:g} s (two of the simulator's smallest steps), "
+                          f"got {duration_s!r}")
     g = np.atleast_2d(genes)
     for i, name in enumerate(GENE_NAMES):
         col = g[:, i]

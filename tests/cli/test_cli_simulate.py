@@ -161,3 +161,18 @@ def test_the_help_for_dt_quotes_the_fast_paths_step_limits(capsys):
     for value in (fast.MAX_DT_S, fast.DEFAULT_DT_S, fast.COARSE_DT_S):
         assert f"{value:.2g}" in text
     assert f"stroke time / {fast.STEPS_PER_STROKE:g}" in text
+
+
+@pytest.mark.parametrize("duration", ["3.2950041259800854e-179", "1e-5"])
+def test_a_duration_shorter_than_two_smallest_steps_is_refused(capsys, duration):
+    # (hypothesis once drew 3.3e-179 s: a step count of 0 and a division by zero, an internal error)
+    from fishfab.simulation import fast
+    from fishfab.simulation.simulator import MIN_DURATION_S
+
+    rc, out, err = _run(capsys, "--design", "best_speed", "--duration", duration)
+    assert rc == 2 and "--duration" not in out
+    assert f"at least {MIN_DURATION_S:g} s" in err and MIN_DURATION_S == 2 * fast.MIN_DT_S
+    # the shortest run allowed takes its two steps
+    rc, out, err = _run(capsys, "--design", "best_speed", "--duration", repr(MIN_DURATION_S), "--json")
+    assert rc == 0, err
+    assert fast.n_steps_for(1e-12, 1e-3) == (2, 5e-13)  # never 0 steps, whatever it is asked
