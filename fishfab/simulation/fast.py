@@ -1143,7 +1143,7 @@ def _per_row(prows, h, n_steps, ring_k=None, periodic_tol=None, coarse_m=None, f
     ring_k = np.broadcast_to(np.asarray(0 if ring_k is None else ring_k, dtype=np.int64), (n,)).copy()
     tol = PERIODIC_TOL if periodic_tol is None else float(periodic_tol)
     coarse_m = np.broadcast_to(np.asarray(0 if coarse_m is None else coarse_m, dtype=np.int64), (n,)).copy()
-    reuse = FACTOR_REUSE if factor_reuse is None else int(factor_reuse)
+    reuse = -1 if factor_reuse is None else int(factor_reuse)  # (-1: run's default, FACTOR_REUSE)
     return np.ascontiguousarray(prows, dtype=float), h, n_steps, ring_k, tol, coarse_m, reuse
 
 

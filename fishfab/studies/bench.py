@@ -91,7 +91,7 @@ def run_bench(n_designs: int = 64, n_reference: int = 16, seed: int = 2024, dura
     figures of bench_model}, and at top level the figures of the first of them (the default model
     unless `models` says otherwise), its name as "model", and the inputs."""
     models = list(MODELS.values()) if models is None else list(models)
-    repeats = REPEATS if repeats is None else repeats
+    repeats = max(1, REPEATS if repeats is None else repeats)
     genes = random_feasible_genes(n_designs, seed=seed)
     by_model = {m.name: bench_model(m, genes, n_reference, duration_s, dt_s, progress, repeats) for m in models}
     first = by_model[models[0].name]
@@ -103,6 +103,6 @@ def run_bench(n_designs: int = 64, n_reference: int = 16, seed: int = 2024, dura
         "reference_designs": n_reference,
         "seed": seed,
         "threads": numba.get_num_threads(),
-        "repeats": max(1, repeats),
+        "repeats": repeats,
         "duration_s": duration_s,
     }
