@@ -1,7 +1,9 @@
 # The README's two set-up commands, `make demo` and `make test`, and the other jobs.
 # Each target installs into .venv/ what its job needs: fishfab's default install plus the extras of
 # pyproject.toml it names (one stamp per set of extras). The venv is made when missing, and a set is
-# installed again when pyproject.toml is newer than its stamp.
+# installed again when pyproject.toml is newer than its stamp. Each install ends by compiling the
+# simulator's numba kernels into their on-disk cache (fishfab.simulation.warmup, ~50 s the first time,
+# a load after that), so that the first command run afterwards does not wait for numba.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -20,6 +22,7 @@ $(VENV)/.fishfab-installed-%: pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.$(if $(filter default,$*),,[$*])'
+	$(BIN)/python -m fishfab.simulation.warmup
 	@touch $@
 
 # export writes STEP files too: the cad extra
