@@ -488,6 +488,350 @@ def mass_times(q, p, x, out, P, chi, W):
     out[3] += p[I_IMAG] * (x[2] + x[3])
 
 
+@njit(cache=True, inline="always")
+def _with_segment(a, bx, by, cxx, cxy, cyy, nx, ny, d, d2, d3, madd, ms, mt):
+    """Return the articulated inertia (a, bx, by, cxx, cxy, cyy) at a segment's root [kg·m², kg·m, kg] with
+    the segment's own added: I = [[(m + μ_s)Δ³/3, (m + μ_s)Δ²/2 n̂ᵀ], [(m + μ_s)Δ²/2 n̂, μ_sΔ 1 + mΔ n̂n̂ᵀ]]
+    in its twist (ω, u), n̂ = (nx, ny) its normal (tree_factor)."""
+    return (a + mt * d3, bx + mt * d2 * nx, by + mt * d2 * ny, cxx + (ms * d + madd * d * nx * nx),
+            cxy + madd * d * nx * ny, cyy + (ms * d + madd * d * ny * ny))
+
+
+@njit(cache=True, inline="always")
+def _across_joint(a, bx, by, cxx, cxy, cyy, r, ex, ey):
+    """Return the articulated inertia of a segment and all distal ones as the parent segment sees it: the
+    joint projected out (A − h hᵀ / D, h = (a, bx, by), r = 1/D) and moved to the parent's root
+    (u' = u + ω Δ n̂, (ex, ey) = Δ n̂ of the parent)."""
+    a, bx, by, cxx, cxy, cyy = (a - a * a * r, bx - a * bx * r, by - a * by * r,
+                                cxx - bx * bx * r, cxy - bx * by * r, cyy - by * by * r)
+    cnx = cxx * ex + cxy * ey
+    cny = cxy * ex + cyy * ey
+    return a + (2.0 * (bx * ex + by * ey) + cnx * ex + cny * ey), bx + cnx, by + cny, cxx, cxy, cyy
+
+
+@njit(cache=True, inline="always")
+def _store_joint(H, s, a, bx, by, r, ex, ey):
+    """Keep joint s's share of the factor in row s of H: h = (a, bx, by), 1/D, the parent as Δ n̂."""
+    H[s, 0] = a
+    H[s, 1] = bx
+    H[s, 2] = by
+    H[s, 3] = r
+    H[s, 4] = ex
+    H[s, 5] = ey
+
+
+@njit(cache=True, inline="always")
+def _back_through_joint(H, s, u, bw, bx, by):
+    """Return the solve's linear term (βω, βx, βy) at the parent's root after joint s, u = b_j + βω
+    its joint's share (tree_solve)."""
+    f = u * H[s, 3]
+    bw -= H[s, 0] * f
+    bx -= H[s, 1] * f
+    by -= H[s, 2] * f
+    return bw + (H[s, 4] * bx + H[s, 5] * by), bx, by
+
+
+@njit(cache=True)
+def _body_factor(q, p, P, a, bx, by, cxx, cxy, cyy, cp, sp, B):
+    """Factor the body's 3 × 3 system Bᵀ I_A B + its own (added) masses into B (4, 3): Cholesky with
+    reciprocal diagonal, and in row 3 the fin root relative to the centre of mass (rx, ry) [m] (the first
+    segment's twist is (x2 [+ x3], x0 − x2 ry, x1 + x2 rx)); I_A = (a, bx, by, cxx, cxy, cyy) is the
+    articulated inertia at the fin root with the magnet's. False if not positive definite."""
+    rx = P[0, 0] - q[0]
+    ry = P[0, 1] - q[1]
+    mxb = p[I_MX]
+    myb = p[I_MY]
+    m00 = cxx + (mxb * cp * cp + myb * sp * sp)
+    m01 = cxy + (mxb - myb) * cp * sp
+    m11 = cyy + (mxb * sp * sp + myb * cp * cp)
+    m02 = bx - cxx * ry + cxy * rx
+    m12 = by - cxy * ry + cyy * rx
+    m22 = a - 2.0 * (bx * ry - by * rx) + cxx * ry * ry - 2.0 * cxy * rx * ry + cyy * rx * rx + p[I_JB]
+    if not m00 > 0.0:
+        return False
+    l00 = 1.0 / math.sqrt(m00)
+    l10 = m01 * l00
+    l20 = m02 * l00
+    s11 = m11 - l10 * l10
+    if not s11 > 0.0:
+        return False
+    l11 = 1.0 / math.sqrt(s11)
+    l21 = (m12 - l20 * l10) * l11
+    s22 = m22 - l20 * l20 - l21 * l21
+    if not s22 > 0.0:
+        return False
+    B[0, 0] = l00
+    B[1, 0] = l10
+    B[1, 1] = l11
+    B[2, 0] = l20
+    B[2, 1] = l21
+    B[2, 2] = 1.0 / math.sqrt(s22)
+    B[3, 0] = rx
+    B[3, 1] = ry
+    return True
+
+
+@njit(cache=True)
+def _body_and_out(p, H, B, U, r0, r1, r2, bw, bx, by, x3, x):
+    """Finish a tree solve: the prescribed θ0' (x3) moved to the right, the body's 3 × 3 system solved
+    (its right-hand side r0, r1, r2 plus the fin's linear terms βω, βx, βy; zero velocity for a clamped
+    body), then the joints from the root to the tip into x (n,)."""
+    nseg = int(p[I_NSEG])
+    bw -= H[0, 0] * x3
+    bx -= H[0, 1] * x3
+    by -= H[0, 2] * x3
+    if p[I_CLAMP_BODY] > 0.5:
+        x0 = 0.0
+        x1 = 0.0
+        x2 = 0.0
+        rx = 0.0
+        ry = 0.0
+    else:
+        rx = B[3, 0]
+        ry = B[3, 1]
+        r0 += bx
+        r1 += by
+        r2 += bw - ry * bx + rx * by
+        y0 = r0 * B[0, 0]
+        y1 = (r1 - B[1, 0] * y0) * B[1, 1]
+        y2 = (r2 - B[2, 0] * y0 - B[2, 1] * y1) * B[2, 2]
+        x2 = y2 * B[2, 2]
+        x1 = (y1 - B[2, 1] * x2) * B[1, 1]
+        x0 = (y0 - B[1, 0] * x1 - B[2, 0] * x2) * B[0, 0]
+    x[0] = x0
+    x[1] = x1
+    x[2] = x2
+    x[3] = x3
+    tw = x2 + x3
+    tx = x0 - x2 * ry
+    ty = x1 + x2 * rx
+    for s in range(1, nseg):
+        tx += H[s, 4] * tw
+        ty += H[s, 5] * tw
+        xj = (U[s] - H[s, 0] * tw - H[s, 1] * tx - H[s, 2] * ty) * H[s, 3]
+        x[3 + s] = xj
+        tw += xj
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def tree_factor(q, p, dj, P, chi, H, B):
+    """Factor A = M(q) + diag(dj), θ0's row and column prescribed, in O(N) without forming M, for
+    tree_solve: the articulated inertias of the chain (Featherstone's articulated-body recursion, here
+    with the joint-diagonal terms dj (n,) [kg·m²], γc_j + γ²k_j of the joints in a step). P (N+1, 2) [m]
+    and chi (N, 3) must be those of q (kinematics); fills H (N, 6) [per joint: the distal articulated
+    inertia's column of the joint, 1/D_j, the segment before it as Δ n̂] and B (4, 3) [the body's 3 × 3
+    system, _body_factor]. Returns False if A is not positive definite (a D_j or the body's system).
+
+    Each segment's kinetic energy is ½ tᵀ I t in its twist t = (ω, u) (rate, velocity of its root
+    [rad/s, m/s]) with I of _with_segment (the added mass acts on the normal velocity only): the M of
+    assemble_fast. The magnet's inertia rides on the first segment's rate."""
+    nseg, n, d, d2, d3, madd, ms, mt, cdf = fin_constants(p)
+    a = 0.0
+    bx = 0.0
+    by = 0.0
+    cxx = 0.0
+    cxy = 0.0
+    cyy = 0.0
+    for s in range(nseg - 1, -1, -1):
+        a, bx, by, cxx, cxy, cyy = _with_segment(a, bx, by, cxx, cxy, cyy, -chi[s, 2], chi[s, 1], d, d2, d3,
+                                                 madd, ms, mt)
+        if s == 0:
+            break
+        dd = a + dj[3 + s]
+        if not dd > 0.0:
+            return False
+        r = 1.0 / dd
+        ex = -d * chi[s - 1, 2]
+        ey = d * chi[s - 1, 1]
+        _store_joint(H, s, a, bx, by, r, ex, ey)
+        a, bx, by, cxx, cxy, cyy = _across_joint(a, bx, by, cxx, cxy, cyy, r, ex, ey)
+    a += p[I_IMAG]
+    H[0, 0] = a
+    H[0, 1] = bx
+    H[0, 2] = by
+    if p[I_CLAMP_BODY] > 0.5:
+        return True
+    return _body_factor(q, p, P, a, bx, by, cxx, cxy, cyy, math.cos(q[2]), math.sin(q[2]), B)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def tree_solve(p, H, B, b, x3, x, U):
+    """Fill x (n,) with the solution of A x = b for the A factored by tree_factor (H, B), with x_3 = x3
+    prescribed (θ0'; b_3 is not used). x may be b. U (at least N) is scratch. In O(N): the joints'
+    terms of b are carried from the tip to the body (the linear terms of the articulated bodies), the
+    body's 3 × 3 system solved, the joints' values passed back out (_body_and_out)."""
+    nseg = int(p[I_NSEG])
+    bw = 0.0
+    bx = 0.0
+    by = 0.0
+    for s in range(nseg - 1, 0, -1):
+        u = b[3 + s] + bw
+        U[s] = u
+        bw, bx, by = _back_through_joint(H, s, u, bw, bx, by)
+    _body_and_out(p, H, B, U, b[0], b[1], b[2], bw, bx, by, x3, x)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def step_system(q, v, p, xm, gam, K, qh, e, dj, factor, x3, F, mvh, out, P, VP, AB, chi, chid, W, H, B, U):
+    """Fill out (n,) with the solution x of (M + diag(dj)) x = M xm + γ (F − K qh − e), x_3 = x3 prescribed,
+    at the state (q, v): F = F(q, v) (left in F, as assemble_fast computes it), M = M(q) (its product
+    M xm left in mvh, as mass_times computes it), factored anew (chain.tree_factor, into H and B) when
+    `factor`, else with the factor already in H and B. The three in one pass down the chain and one back up
+    (the tip-to-root recursions of the forces, of M xm, of the factor and of the solve side by side, which
+    the processor overlaps), the same numbers as assemble_fast, mass_times, tree_factor and tree_solve one
+    after the other. Units as those. Returns False if a factored matrix is not positive definite."""
+    nseg, n, d, d2, d3, madd, ms, mt, cdf = fin_constants(p)
+    c = p[I_ROOT]
+    psi = q[2]
+    r = v[2]
+    cp = math.cos(psi)
+    sp = math.sin(psi)
+    # ---- root to tip: kinematics (as `kinematics`) and the velocity field of xm (as mass_times) ----
+    P[0, 0] = q[0] - c * cp
+    P[0, 1] = q[1] - c * sp
+    VP[0, 0] = v[0] + c * r * sp
+    VP[0, 1] = v[1] - c * r * cp
+    AB[0, 0] = c * r * r * cp
+    AB[0, 1] = c * r * r * sp
+    ang = psi + math.pi + q[3]
+    angd = r + v[3]
+    mx = math.cos(ang)
+    my = math.sin(ang)
+    ux = xm[0] - xm[2] * (P[0, 1] - q[1])
+    uy = xm[1] + xm[2] * (P[0, 0] - q[0])
+    om = xm[2] + xm[3]
+    fx = 0.0
+    fy = 0.0
+    for s in range(nseg):
+        if s > 0:
+            qj = q[3 + s]
+            ang += qj
+            angd += v[3 + s]
+            if abs(qj) <= SMALL_JOINT_RAD:
+                cq, sq = small_cos_sin(qj)
+                mx, my = mx * cq - my * sq, my * cq + mx * sq
+            else:
+                mx = math.cos(ang)
+                my = math.sin(ang)
+            om += xm[3 + s]
+        chi[s, 0] = ang
+        chi[s, 1] = mx
+        chi[s, 2] = my
+        chid[s] = angd
+        P[s + 1, 0] = P[s, 0] + d * mx
+        P[s + 1, 1] = P[s, 1] + d * my
+        VP[s + 1, 0] = VP[s, 0] - d * angd * my
+        VP[s + 1, 1] = VP[s, 1] + d * angd * mx
+        AB[s + 1, 0] = AB[s, 0] - d * angd * angd * mx
+        AB[s + 1, 1] = AB[s, 1] - d * angd * angd * my
+        nx = -my
+        ny = mx
+        a = ux * nx + uy * ny
+        gn = madd * d * a + mt * d2 * om
+        gx = ms * d * ux + gn * nx
+        gy = ms * d * uy + gn * ny
+        W[s, 0] = gx
+        W[s, 1] = gy
+        W[s, 2] = P[s, 0] * gy - P[s, 1] * gx + mt * (d2 * a + d3 * om)
+        fx += gx
+        fy += gy
+        ux += d * om * nx
+        uy += d * om * ny
+    mvh[0] = fx
+    mvh[1] = fy
+    # ---- tip to root: the forces (as assemble_fast), M xm (as mass_times), the factor (as tree_factor)
+    # and the solve's linear terms (as tree_solve) ----
+    ftx, fty = tip_force(p, chi, VP, nseg, madd)
+    tipx = P[nseg, 0]
+    tipy = P[nseg, 1]
+    ftx0 = 0.0
+    fty0 = 0.0
+    s13 = 0.0
+    s14 = 0.0
+    s15 = 0.0
+    sgx = 0.0
+    sgy = 0.0
+    smo = 0.0
+    ia = 0.0
+    ibx = 0.0
+    iby = 0.0
+    icxx = 0.0
+    icxy = 0.0
+    icyy = 0.0
+    bw = 0.0
+    bx = 0.0
+    by = 0.0
+    ok = True
+    for s in range(nseg - 1, -1, -1):
+        mx = chi[s, 1]
+        my = chi[s, 2]
+        nx = -my
+        ny = mx
+        w = chid[s]
+        fn, mn, fm, an = segment_forces(s, mx, my, w, VP, AB, madd, cdf, d, d2)
+        px = P[s, 0]
+        py = P[s, 1]
+        gxs = fn * mx - fm * nx - ms * d * AB[s, 1] - ms * d2 * w * w * nx
+        gys = fn * my - fm * ny + ms * d * AB[s, 0] - ms * d2 * w * w * ny
+        cs = mn - ms * d2 * an
+        tx = fn * nx + fm * mx - ms * d * AB[s, 0] + ms * d2 * w * w * mx
+        ty = fn * ny + fm * my - ms * d * AB[s, 1] + ms * d2 * w * w * my
+        ftx0 += tx
+        fty0 += ty
+        s13 = s13 + gxs
+        s14 = s14 + gys
+        s15 = s15 + gxs * px + gys * py + cs
+        k = 3 + s
+        F[k] = s15 - (s13 * px + s14 * py) + (-(tipy - py) * ftx + (tipx - px) * fty)
+        sgx += W[s, 0]
+        sgy += W[s, 1]
+        smo += W[s, 2]
+        mvh[k] = smo - (px * sgy - py * sgx)
+        if factor:
+            ia, ibx, iby, icxx, icxy, icyy = _with_segment(ia, ibx, iby, icxx, icxy, icyy, nx, ny, d, d2, d3,
+                                                           madd, ms, mt)
+        if s == 0:
+            break
+        rhs_k = mvh[k] + gam * (F[k] - K[k] * qh[k] - e[k])
+        if factor:
+            dd = ia + dj[k]
+            if not dd > 0.0:
+                ok = False
+            rr = 1.0 / dd
+            ex = -d * chi[s - 1, 2]
+            ey = d * chi[s - 1, 1]
+            _store_joint(H, s, ia, ibx, iby, rr, ex, ey)
+            ia, ibx, iby, icxx, icxy, icyy = _across_joint(ia, ibx, iby, icxx, icxy, icyy, rr, ex, ey)
+        u = rhs_k + bw
+        U[s] = u
+        bw, bx, by = _back_through_joint(H, s, u, bw, bx, by)
+    if not ok:
+        return False
+    if factor:
+        ia += p[I_IMAG]
+        H[0, 0] = ia
+        H[0, 1] = ibx
+        H[0, 2] = iby
+    # the body: forces, masses, and (factored anew) its 3 × 3 system
+    F[0] = ftx0 + ftx
+    F[1] = fty0 + fty
+    F[2] = s15 - (s13 * q[0] + s14 * q[1]) + (-(tipy - q[1]) * ftx + (tipx - q[0]) * fty)
+    body_terms(q, v, p, B, F, n < 0)
+    mvh[2] = smo - (q[0] * sgy - q[1] * sgx)
+    mxb = p[I_MX]
+    myb = p[I_MY]
+    mvh[0] += (mxb * cp * cp + myb * sp * sp) * xm[0] + (mxb - myb) * cp * sp * xm[1]
+    mvh[1] += (mxb - myb) * cp * sp * xm[0] + (mxb * sp * sp + myb * cp * cp) * xm[1]
+    mvh[2] += (p[I_JB] + p[I_IMAG]) * xm[2] + p[I_IMAG] * xm[3]
+    mvh[3] += p[I_IMAG] * (xm[2] + xm[3])
+    if factor and not p[I_CLAMP_BODY] > 0.5:
+        if not _body_factor(q, p, P, ia, ibx, iby, icxx, icxy, icyy, cp, sp, B):
+            return False
+    _body_and_out(p, H, B, U, mvh[0] + gam * (F[0] - K[0] * qh[0] - e[0]), mvh[1] + gam * (F[1] - K[1] * qh[1] - e[1]),
+                  mvh[2] + gam * (F[2] - K[2] * qh[2] - e[2]), bw, bx, by, x3, out)
+    return True
+
+
 @njit(cache=True)
 def linear_diagonal(p, K, C):
     """Fill the diagonal stiffness K [N·m/rad] and damping C [N·m·s/rad] of the joint springs and

@@ -26,10 +26,8 @@ dampers) are diagonal in joint coordinates and taken implicitly, so the stiffest
   corrector pass (WINDOW_CORRECTIONS).
 - Settle windows: an overdamped fin (ζ1 >= 1) whips and creeps back after every event; for slow drives
   (fewer than SETTLE_MAX_PERIODS periods in the run), the same machinery resolves both (SETTLE_*).
-- Factor reuse: a BDF3 step whose matrix differs from an earlier step's only by the drift of M̃ (the same
-  γ, the fin turned by at most REUSE_TURN_RAD since) is solved with that step's Cholesky factor by one
-  pass of iterative refinement from the predicted velocity (M̃ times a vector in O(N), chain.mass_times):
-  no assembly of M̃, no factorisation; consistent, since the residual is that of the step's own system.
+- The linear system of a step is formed, factored and solved in O(N) without forming M̃
+  (chain.step_system: the articulated inertias of the chain, in one pass with the forces).
 - Coarse steps: where the root is still (actuator.calm), one step spans several whole steps, up to
   COARSE_DT_S, COARSE_AGE of the time since the last event and, for a ringing fin, COARSE_RING_RAD
   of its ringing.
@@ -48,10 +46,9 @@ import numpy as np
 from numba import njit, prange
 
 from .actuator import advance, calm
-from .chain import _NS, FASTMATH, apply_clamps, assemble_fast, linear_diagonal, mass_times, prescribe_actuator
+from .chain import _NS, assemble_fast, kinematics, linear_diagonal, step_system, tree_factor, tree_solve
 from .parameters import (
     I_CJ,
-    I_CLAMP_BODY,
     I_FREQ,
     I_IEFF,
     I_KJ,
@@ -84,15 +81,6 @@ BDF3_CORRECTIONS = 0
 #: (the window's sub-steps resolve the fin's whip already; the random check of docs/model.md, section 8,
 #: item 10, is as accurate without them; a settle window's, an overdamped fin's, keep theirs)
 WINDOW_CORRECTIONS = 0
-#: BDF3 steps reuse the Cholesky factor of an earlier step's matrix (same γ and dampers) for up to this many
-#: steps in a row, solving their own system by iterative refinement from the predicted velocity
-#: (_reused_step: no assembly of M̃, no factorisation); 0 factors every step ...
-FACTOR_REUSE = 16
-#: ... with this many refinement passes (each a product with M̃, mass_times, and a solve with the old factor) ...
-REUSE_REFINE = 1
-#: ... while no segment of the fin nor the body has turned by more than this [rad] since the factored step
-#: (M̃ depends on the configuration through these angles only; _turned)
-REUSE_TURN_RAD = 0.02
 #: Highest BDF order, used once the last two steps were whole steps of the same smooth stretch
 #: (BDF3 is A(86°)-stable, enough for the fin's damped modes at the steps the rule below gives);
 #: 2 gives the plain variable-step BDF2 scheme
@@ -201,15 +189,14 @@ PERIODIC_MAX_RATIO = 0.9
 
 def periodic_settings() -> tuple[float, ...]:
     """Return the settings of the periodic end, the coarse steps, the ringing windows' stages, the
-    settle windows and the factor reuse as numbers (what a short probe run may not show of the fast path: the run-folder
+    settle windows and the step corrections as numbers (what a short probe run may not show of the fast path: the run-folder
     fingerprint holds them)."""
     stages = tuple(float(x) for st in RING_STAGES for x in st)
     return (PERIODIC_TOL, float(PERIODIC_MIN_HALVES), PERIODIC_MAX_RATIO, float(PERIODIC_EXTRAPOLATE),
             float(PERIODIC_MIN_STEPS), COARSE_DT_S, COARSE_AGE, COARSE_RING_RAD, RING_STEP_RAD, RING_WINDOW,
             RING_KAPPA_MAX) + stages + (SETTLE_WHIP_STEP, SETTLE_WHIP_TIMES, SETTLE_RELAX_STEP, SETTLE_RELAX_TIMES,
                                         SETTLE_MAX_PERIODS, SETTLE_EVENTS_PER_PERIOD, SETTLE_MAX_COST,
-                                        float(WINDOW_MAX_SUBSTEPS), float(WINDOW_CORRECTIONS), float(FACTOR_REUSE),
-                                        float(REUSE_REFINE), REUSE_TURN_RAD)
+                                        float(WINDOW_MAX_SUBSTEPS), float(WINDOW_CORRECTIONS))
 
 #: Largest step [s] a caller may ask for (coarser steps cannot follow a stroke of ~50 ms)
 MAX_DT_S = 1.0e-2
@@ -222,98 +209,35 @@ DIVERGED_SPEED_M_S = 5.0
 DIVERGED_RATE_RAD_S = 1000.0
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model=ERROR_MODEL)
-def _cholesky(A, n):
-    """Factor symmetric positive definite A (n x n) in place into its lower Cholesky factor L, with the
-    reciprocals 1/L_jj stored on the diagonal (the solves multiply instead of dividing); False if not SPD."""
-    for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= A[j, k] * A[j, k]
-        if not s > 0.0:
-            return False
-        rjj = 1.0 / math.sqrt(s)
-        A[j, j] = rjj
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s * rjj
-    return True
-
-
-@njit(cache=True, fastmath=FASTMATH, error_model=ERROR_MODEL)
-def _cholesky_backsolve(L, b, n):
-    """Solve L Lᵀ x = b in place (L from _cholesky, reciprocal diagonal)."""
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * b[k]
-        b[i] = s * L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * b[k]
-        b[i] = s * L[i, i]
-
-
-@njit(cache=True, fastmath=FASTMATH, error_model=ERROR_MODEL)
-def _cholesky_solve(A, b, n):
-    """Solve A x = b in place for symmetric positive definite A (n x n); return False if not SPD."""
-    if not _cholesky(A, n):
-        return False
-    _cholesky_backsolve(A, b, n)
-    return True
-
-
 @njit(cache=True, error_model=ERROR_MODEL)
-def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, M, F, K, C, rhs, P, VP, AB, chi, chid, S,
-                   corrections, mvh, col3):
+def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, H, B, M, F, K, C, rhs, P, VP, AB, chi, chid, S,
+                   corrections, mvh, dj, W, U, zero):
     """One linearly implicit step: (M̃ + γC + γ²K) v = M̃ v̂ + γ(F̃ − K q̂), q = q̂ + γ v, with θ0 = th_new,
-    θ0' = om_new prescribed. M̃, F̃ at the predicted state (qt, vt). Each of `corrections` extra passes
-    re-evaluates F̃ at the new state and re-solves with the same factorised matrix (a cheap corrector:
-    the explicit velocity terms of a stiff, quickly following fin would otherwise lag by a step).
-    Writes q, v; returns ok."""
+    θ0' = om_new prescribed. M̃, F̃ at the predicted state (qt, vt); the system formed, factored and solved
+    in O(N) without forming M̃ (chain.step_system; the factor left in H and B, M̃ v̂ in mvh). Each of `corrections` extra passes re-evaluates F̃ at the new state and re-solves with the
+    same factor (a cheap corrector: the explicit velocity terms of a stiff, quickly following fin would
+    otherwise lag by a step). M (n, n) is scratch for assemble_fast (its F only), W, U, dj scratch too;
+    zero (n,) holds zeros. Writes q, v; returns ok (False if the matrix is not positive definite)."""
     n = q.shape[0]
     qt[3] = th_new
     vt[3] = om_new
-    # need_M as a runtime bool, not the literal True/False: numba compiles a kernel once per literal value
-    with_m = n > 0
-    assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, with_m)
-    apply_clamps(p, M, F)
     for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += M[i, j] * vh[j]
-        mvh[i] = acc
-        rhs[i] = acc + gam * (F[i] - K[i] * qh[i])
-    for i in range(n):
-        M[i, i] += gam * C[i] + gam * gam * K[i]
-    for i in range(n):
-        col3[i] = M[i, 3]
-    prescribe_actuator(M, rhs, om_new, n)
-    ok = _cholesky(M, n)
+        dj[i] = gam * C[i] + gam * gam * K[i]
+    # (factor: a runtime bool, not the literal True: numba compiles a kernel once per literal value)
+    ok = step_system(qt, vt, p, vh, gam, K, qh, zero, dj, n > 0, om_new, F, mvh, rhs, P, VP, AB, chi, chid, W, H, B,
+                     U)
     if not ok:
         return False
-    _cholesky_backsolve(M, rhs, n)
-    clamp_body = p[I_CLAMP_BODY] > 0.5
     for it in range(corrections + 1):
         if it > 0:
             for i in range(n):
                 qt[i] = q[i]
                 vt[i] = v[i]
-            assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, not with_m)
+            # (need_M a runtime False, as above)
+            assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, n < 0)
             for i in range(n):
                 rhs[i] = mvh[i] + gam * (F[i] - K[i] * qh[i])
-            if clamp_body:
-                rhs[0] = 0.0
-                rhs[1] = 0.0
-                rhs[2] = 0.0
-            for i in range(n):
-                if i != 3:
-                    rhs[i] -= col3[i] * om_new
-            rhs[3] = om_new
-            _cholesky_backsolve(M, rhs, n)
+            tree_solve(p, H, B, rhs, om_new, rhs, U)
         for i in range(n):
             v[i] = rhs[i]
             q[i] = qh[i] + gam * rhs[i]
@@ -323,66 +247,19 @@ def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, M, F, K, C, rhs
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
-def _turned(qa, qb, nseg):
-    """Return the largest angle [rad] by which a fin segment (or the body) is turned between configurations qa
-    and qb: max over s of |Δψ + Δθ0 + Σ_{j<=s} Δq_j|."""
-    a = qa[2] - qb[2]
-    big = abs(a)
-    a += qa[3] - qb[3]
-    big = max(big, abs(a))
-    for s in range(1, nseg):
-        a += qa[3 + s] - qb[3 + s]
-        big = max(big, abs(a))
-    return big
-
-
-@njit(cache=True, error_model=ERROR_MODEL)
-def _reused_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, L, F, K, C, rhs, P, VP, AB, chi, chid, S, W, x,
-                 refine):
-    """The step of _implicit_step, (M̃ + γC + γ²K) v = M̃ v̂ + γ(F̃ − K q̂), solved without forming or factoring
-    its matrix: from the predicted velocity ṽ (vt), `refine` passes of iterative refinement
-    v ← v + L⁻¹ r with the residual r = M̃ (v̂ − v) + γ (F̃ − K q̂ − (C + γK) v) (M̃ v by mass_times) and L the
-    factor of an earlier step's matrix (left in M by _implicit_step). The result does not depend on L
-    beyond the error left after `refine` passes, |I − L⁻¹A| times the predictor's. Writes q, v."""
-    n = q.shape[0]
-    qt[3] = th_new
-    vt[3] = om_new
-    assemble_fast(qt, vt, p, L, F, P, VP, AB, chi, chid, S, n < 0)  # F only (a runtime False, see _implicit_step)
-    clamp_body = p[I_CLAMP_BODY] > 0.5
-    for i in range(n):
-        v[i] = vt[i]
-    for _it in range(refine):
-        for i in range(n):
-            x[i] = vh[i] - v[i]
-        mass_times(qt, p, x, rhs, P, chi, W)
-        for i in range(n):
-            rhs[i] += gam * (F[i] - K[i] * qh[i] - (C[i] + gam * K[i]) * v[i])
-        rhs[3] = 0.0
-        if clamp_body:
-            rhs[0] = 0.0
-            rhs[1] = 0.0
-            rhs[2] = 0.0
-        _cholesky_backsolve(L, rhs, n)
-        for i in range(n):
-            v[i] += rhs[i]
-    for i in range(n):
-        q[i] = qh[i] + gam * v[i]
-    q[3] = th_new
-    v[3] = om_new
-
-
-@njit(cache=True, error_model=ERROR_MODEL)
-def _impact(p, q, v, dv3, M, F, rhs, P, VP, AB, chi, chid, S):
+def _impact(p, q, v, dv3, F, rhs, P, VP, AB, chi, chid, H, B, dj, U):
     """Apply the impulsive velocity jump of an actuator stop impact: θ0' changes by dv3 [rad/s] and
     the free velocities change by −M_rr⁻¹ M_r3 dv3 (generalized momentum of the free coordinates
-    is conserved through the impact)."""
+    is conserved through the impact); M factored by chain.tree_factor (into H, B; dj, U scratch)."""
     n = q.shape[0]
-    assemble_fast(q, v, p, M, F, P, VP, AB, chi, chid, S, n > 0)  # (a runtime bool, see _implicit_step)
-    apply_clamps(p, M, F)
+    kinematics(q, v, p, P, VP, AB, chi, chid)
     for i in range(n):
+        dj[i] = 0.0
         rhs[i] = 0.0
-    prescribe_actuator(M, rhs, dv3, n)
-    ok = _cholesky_solve(M, rhs, n)
+    ok = tree_factor(q, p, dj, P, chi, H, B)
+    if not ok:
+        return False
+    tree_solve(p, H, B, rhs, dv3, rhs, U)
     for i in range(n):
         v[i] += rhs[i]
     return ok
@@ -607,7 +484,7 @@ def periodic_tail(rb, h, g_now, base, period, dx, dy, cx, cy, r, tau):
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
-def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.0, coarse_m=0, factor_reuse=-1):
+def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.0, coarse_m=0):
     """Integrate one design (kernel row p) for n_steps of h [s] from rest at configuration q0.
 
     Returns (X, Y) [m] at n_steps/2 and at n_steps, a diverged flag, and the time [s] integrated
@@ -631,8 +508,6 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     root's slowness allows, growing by at most 2 per step, at most COARSE_AGE of the time since the last
     event (_coarse_age_steps) and never across a pulse edge or n_steps/2;
     the whole steps they span are filled in (ring buffer, recorded rows) by cubic Hermite interpolation.
-    factor_reuse: how many BDF3 steps in a row may reuse a factored matrix (_reused_step; -1: the default,
-    FACTOR_REUSE; 0: every step factors its own, as the fits' whole runs do).
     """
     nseg = int(p[I_NSEG])
     n = nseg + 3
@@ -658,17 +533,13 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     chid = np.zeros(nseg)
     S = np.zeros((nseg + 1, _NS))
     mvh = np.zeros(n)
-    col3 = np.zeros(n)
+    dj = np.zeros(n)
     W = np.zeros((nseg + 1, 4))
-    xr = np.zeros(n)
-    # the factor left in M by the last full step: whether it is there, its γ, whether with the window's
-    # dampers Cw, and how many steps have reused it
-    fac_ok = False
-    fac_gam = 0.0
-    fac_w = False
-    fac_age = 0
-    q_fac = np.zeros(n)  # the configuration M̃ was factored at
-    reuse_max = FACTOR_REUSE if factor_reuse < 0 else factor_reuse
+    zero = np.zeros(n)
+    U = np.zeros(nseg)
+    # a step's factor (chain.step_system, kept for its corrector passes): per joint, and the body's 3 × 3
+    Hf = np.zeros((nseg, 6))
+    Bf = np.zeros((4, 3))
     th = q[3]
     om = 0.0
     pinned = np.int64(0)  # (int64 from the start: a literal 0 would compile the actuator kernels twice)
@@ -740,8 +611,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     ring_full = RING_WINDOW / (zeta * w1) if (RING_WINDOW > 0.0 and 0.0 < zeta < 1.0 and w1 > 0.0) else 0.0
     q_a = np.zeros(n)  # the state at the start of a coarse step (for the whole steps it spans)
     v_a = np.zeros(n)
-    # assemblies of M and F (one per step and corrector pass, one per impact; of F alone in a corrector pass
-    # and in a step that reuses a factor, which costs about 0.6 of a full one): the run's cost
+    # systems formed (one per step and corrector pass, one per impact; of F alone and a solve with the step's
+    # factor in a corrector pass): the run's cost
     work = 0
     step = 0
     while step < n_steps:
@@ -757,7 +628,6 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                     cap = h_new  # (a longer jump, a settle window's: the sub-steps grow to it by EVENT_STEP_GROWTH)
                 h_ring = h_new
                 n_ring = 0
-                fac_ok = False
                 for i in range(n):
                     Cw[i] = stage_kappa[stage] * C[i]
             else:
@@ -851,24 +721,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                     qp[i] = q[i]
                     vp[i] = v[i]
                 work += 1 + corr
-                qt[3] = th_a
-                # a BDF3 step whose matrix differs from the factored one only by M̃'s drift: the old factor,
-                # refined (the γ of equal sub-steps differs in its last digits)
-                if (corr == 0 and fac_ok and fac_age < reuse_max and fac_w == bdf3_ring
-                        and abs(gam - fac_gam) <= 1e-6 * gam and (bdf3_whole or bdf3_ring)
-                        and _turned(qt, q_fac, nseg) <= REUSE_TURN_RAD):
-                    _reused_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, M, F, K, Cw if bdf3_ring else C, rhs,
-                                 P, VP, AB, chi, chid, S, W, xr, REUSE_REFINE)
-                    fac_age += 1
-                else:
-                    for i in range(n):
-                        q_fac[i] = qt[i]  # (before the step: its corrector passes overwrite qt)
-                    fac_ok = _implicit_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, M, F, K, Cw if bdf3_ring else C,
-                                            rhs, P, VP, AB, chi, chid, S, corr, mvh, col3)
-                    ok = fac_ok and ok
-                    fac_gam = gam
-                    fac_w = bdf3_ring
-                    fac_age = 0
+                ok = _implicit_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, Hf, Bf, M, F, K, Cw if bdf3_ring else C,
+                                    rhs, P, VP, AB, chi, chid, S, corr, mvh, dj, W, U, zero) and ok
                 if whole:
                     n_whole = n_whole + 1 if (have_history and h_hist == H) else 1
                 else:
@@ -897,7 +751,6 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
             have_history = False
             n_whole = 0
             n_ring = 0
-            fac_ok = False  # (the window's dampers restart, an impact assembles M anew)
             cap = floor
             ring_until = t + ring_time
             t_event = t
@@ -917,7 +770,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
             if hit == 2:
                 continue
             work += 1
-            ok = _impact(p, q, v, om_post - om, M, F, rhs, P, VP, AB, chi, chid, S) and ok
+            ok = _impact(p, q, v, om_post - om, F, rhs, P, VP, AB, chi, chid, Hf, Bf, dj, U) and ok
             om = om_post
             v[3] = om
         # (a step the sub-step loop did not finish would skip time: flagged, never a number)
@@ -1091,12 +944,12 @@ def n_steps_for(duration_s: float, dt_s: float) -> tuple[int, float]:
 
 
 @njit(cache=True, error_model=ERROR_MODEL)
-def _speed_one(p, h, n_steps, ring_k, periodic_tol, coarse_m, factor_reuse):
+def _speed_one(p, h, n_steps, ring_k, periodic_tol, coarse_m):
     dummy = np.zeros((1, 1))
     # record_every as int64, not the literal 0: a literal would make numba compile `run` a second time
     # (Literal[int](0) is its own type), next to the one `simulate` calls from Python (about 4 s cold)
     xh, yh, xe, ye, div, t_run, work = run(p, h, n_steps, np.int64(0), dummy, dummy, np.zeros(int(p[I_NSEG]) + 3),
-                                     ring_k, periodic_tol, coarse_m, factor_reuse)
+                                     ring_k, periodic_tol, coarse_m)
     t_half = 0.5 * n_steps * h
     if div:
         return np.nan, True, t_run, work
@@ -1104,7 +957,7 @@ def _speed_one(p, h, n_steps, ring_k, periodic_tol, coarse_m, factor_reuse):
 
 
 @njit(cache=True, parallel=True, error_model=ERROR_MODEL)
-def _speeds_parallel(prows, h, n_steps, ring_k, periodic_tol, coarse_m, factor_reuse):
+def _speeds_parallel(prows, h, n_steps, ring_k, periodic_tol, coarse_m):
     n = prows.shape[0]
     speed = np.empty(n)
     div = np.zeros(n, dtype=np.bool_)
@@ -1112,11 +965,11 @@ def _speeds_parallel(prows, h, n_steps, ring_k, periodic_tol, coarse_m, factor_r
     work = np.zeros(n, dtype=np.int64)
     for i in prange(n):
         speed[i], div[i], t_run[i], work[i] = _speed_one(prows[i], h[i], n_steps[i], ring_k[i], periodic_tol,
-                                                         coarse_m[i], factor_reuse)
+                                                         coarse_m[i])
     return speed, div, t_run, work
 
 
-def _speeds_serial(prows, h, n_steps, ring_k, periodic_tol, coarse_m, factor_reuse):
+def _speeds_serial(prows, h, n_steps, ring_k, periodic_tol, coarse_m):
     """The rows one after the other on this thread, each through `run` itself: the entry `simulate`
     compiles, so a first batch after a first `simulate` (a tank model's interval) compiles nothing
     more (a compiled loop over the rows took another 3-5 s of compilation); the call costs ~10 µs a row."""
@@ -1130,21 +983,20 @@ def _speeds_serial(prows, h, n_steps, ring_k, periodic_tol, coarse_m, factor_reu
         p = prows[i]
         hi, ni = float(h[i]), int(n_steps[i])
         xh, yh, xe, ye, d, t_run[i], work[i] = run(p, hi, ni, 0, dummy, dummy, np.zeros(int(p[I_NSEG]) + 3),
-                                                   int(ring_k[i]), periodic_tol, int(coarse_m[i]), factor_reuse)
+                                                   int(ring_k[i]), periodic_tol, int(coarse_m[i]))
         div[i] = d
         speed[i] = np.nan if d else math.sqrt((xe - xh) ** 2 + (ye - yh) ** 2) / (0.5 * ni * hi)
     return speed, div, t_run, work
 
 
-def _per_row(prows, h, n_steps, ring_k=None, periodic_tol=None, coarse_m=None, factor_reuse=None):
+def _per_row(prows, h, n_steps, ring_k=None, periodic_tol=None, coarse_m=None):
     n = len(prows)
     h = np.broadcast_to(np.asarray(h, dtype=float), (n,)).copy()
     n_steps = np.broadcast_to(np.asarray(n_steps, dtype=np.int64), (n,)).copy()
     ring_k = np.broadcast_to(np.asarray(0 if ring_k is None else ring_k, dtype=np.int64), (n,)).copy()
     tol = PERIODIC_TOL if periodic_tol is None else float(periodic_tol)
     coarse_m = np.broadcast_to(np.asarray(0 if coarse_m is None else coarse_m, dtype=np.int64), (n,)).copy()
-    reuse = -1 if factor_reuse is None else int(factor_reuse)  # (-1: run's default, FACTOR_REUSE)
-    return np.ascontiguousarray(prows, dtype=float), h, n_steps, ring_k, tol, coarse_m, reuse
+    return np.ascontiguousarray(prows, dtype=float), h, n_steps, ring_k, tol, coarse_m
 
 
 def _out(speed, div, t_run, work, with_time, with_work):
@@ -1152,22 +1004,20 @@ def _out(speed, div, t_run, work, with_time, with_work):
 
 
 def speeds_parallel(prows, h, n_steps, ring_k=None, periodic_tol=None, with_time=False, coarse_m=None,
-                    with_work=False, factor_reuse=None):
+                    with_work=False):
     """Return speeds [m/s] (NaN where diverged) and diverged flags for every kernel row, on all numba
     threads; h [s], n_steps, ring_k and coarse_m (see run; default from h) are scalars or one per row;
     periodic_tol (see run) defaults to PERIODIC_TOL, 0 integrates every step. with_time=True adds the
     simulated time [s] each run integrated (less than n_steps·h where it ended periodic), with_work=True
-    (after it) the assemblies of M and F each run took (its cost in units of about 1-2 µs, free of the
-    machine's load; a step that reuses a factor assembles F alone and counts as one); factor_reuse (see run) defaults to FACTOR_REUSE, 0 factors every step."""
-    speed, div, t_run, work = _speeds_parallel(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m,
-                                                         factor_reuse))
+    (after it) the systems each run formed (steps, corrector passes and impacts: its cost in units of about
+    1 µs, free of the machine's load)."""
+    speed, div, t_run, work = _speeds_parallel(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m))
     return _out(speed, div, t_run, work, with_time, with_work)
 
 
 def speeds_serial(prows, h, n_steps, ring_k=None, periodic_tol=None, with_time=False, coarse_m=None,
-                  with_work=False, factor_reuse=None):
+                  with_work=False):
     """Return speeds [m/s] (NaN where diverged) and diverged flags for every kernel row, one thread;
-    h [s], n_steps, ring_k, periodic_tol, with_time, coarse_m, with_work and factor_reuse as for speeds_parallel."""
-    speed, div, t_run, work = _speeds_serial(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m,
-                                                       factor_reuse))
+    h [s], n_steps, ring_k, periodic_tol, with_time, coarse_m and with_work as for speeds_parallel."""
+    speed, div, t_run, work = _speeds_serial(*_per_row(prows, h, n_steps, ring_k, periodic_tol, coarse_m))
     return _out(speed, div, t_run, work, with_time, with_work)

@@ -150,13 +150,6 @@ def _coarse_m(dt_s: float | None, periodic: bool = True) -> int:
     return 0 if (dt_s is None and periodic) else 1
 
 
-def _factor_reuse(periodic: bool = True) -> int:
-    """Return fast.run's factor_reuse for a run: the default (-1, fast.FACTOR_REUSE) or, for a whole run
-    (periodic=False, the fits), 0: every step factors its own matrix (the refit of the packaged tank model
-    moved by 0.13 % with reuse; docs/model.md, section 8, item 10)."""
-    return -1 if periodic else 0
-
-
 def _model_params(model: Model | None, params) -> tuple:
     """Return (parameters, model name) of a call given a Model, a bare ModelParameters, or neither."""
     if model is not None and params is not None:
@@ -216,7 +209,7 @@ def simulate(design: Design, duration_s: float = 10.0, dt_s: float | None = None
         # ring_k 0 (the default rule) passed explicitly: the same argument types as the batch kernels' call
         # of fast.run, so a first `simulate` and a first batch (the interval) share one compilation
         xh, yh, xe, ye, div, _t_run, _work = fast.run(prow, h, n_steps, every, rq, rv, np.zeros(n), 0, fast.PERIODIC_TOL,
-                                               _coarse_m(dt_s), _factor_reuse())
+                                               _coarse_m(dt_s))
         if div:
             raise SimulationError(f"design {design.label}: the simulation diverged (non-finite or runaway state); "
                                   f"try a smaller --dt than {h:g} s or the --reference solver")
@@ -292,13 +285,12 @@ def evaluate_batch(genes, duration_s: float = 10.0, dt_s: float | None = None,
     _check_steps(g[:, 0], n_steps, h, duration_s)
     tol = fast.PERIODIC_TOL if periodic else 0.0
     coarse = _coarse_m(dt_s, periodic)
-    reuse = _factor_reuse(periodic)
     use_threads = _may_use_threads() if parallel is None else bool(parallel)
     if use_threads and len(g) > 1:
         with _parallel_lock:
-            speed, div = fast.speeds_parallel(prows, h, n_steps, periodic_tol=tol, coarse_m=coarse, factor_reuse=reuse)
+            speed, div = fast.speeds_parallel(prows, h, n_steps, periodic_tol=tol, coarse_m=coarse)
     else:
-        speed, div = fast.speeds_serial(prows, h, n_steps, periodic_tol=tol, coarse_m=coarse, factor_reuse=reuse)
+        speed, div = fast.speeds_serial(prows, h, n_steps, periodic_tol=tol, coarse_m=coarse)
     div = div | ~np.isfinite(speed) | (speed > fast.DIVERGED_SPEED_M_S)
     speed = np.where(div, np.nan, speed)
     return BatchResult(speed_m_s=speed, power_w=power_w, diverged=div)

@@ -29,9 +29,9 @@ def bench_model(model: Model, genes: np.ndarray, n_reference: int, duration_s: f
     n_reference rows (None when 0), their rel_errors_vs_reference, diverged count and the steps [s];
     ms_per_eval_whole_run [ms CPU] the same designs integrated to the end (fast.PERIODIC_TOL off), and
     simulated_fraction [-] the mean share of duration_s the runs integrated before their periodic end;
-    assemblies_per_eval [-] (and _whole_run) the mean assemblies of M and F per 10-s evaluation, the
-    cost free of the machine's load (fast.speeds_serial with_work), and us_per_assembly [µs CPU] what one
-    cost in this run."""
+    assemblies_per_eval [-] (and _whole_run) the mean number of times the equations of motion were
+    assembled and solved per 10-s evaluation (a step, a corrector pass or an impact each: fast.speeds_serial
+    with_work), the cost free of the machine's load, and us_per_assembly [µs CPU] what one cost in this run."""
     n_designs = len(genes)
     prows = derived_parameters(genes, model.params)
     if dt_s is None:

@@ -84,7 +84,7 @@ def speeds(values: dict, damping_exponents=(0.0, 0.0)) -> np.ndarray:
     difference quotients want smooth speeds; as evaluate_batch(..., periodic=False))."""
     p = kernel_rows(study_genes(), values, damping_exponents)
     n_steps, h = fast.default_steps(p, 10.0)
-    s, div = fast.speeds_parallel(p, h, n_steps, periodic_tol=0.0, coarse_m=1, factor_reuse=0)
+    s, div = fast.speeds_parallel(p, h, n_steps, periodic_tol=0.0, coarse_m=1)
     return np.where(div, np.nan, s)
 
 

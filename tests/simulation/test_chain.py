@@ -110,7 +110,7 @@ def test_passive_fin_released_from_a_bend_settles():
     h = 1e-3
     n = 3000
     rq, rv = np.zeros((n // 100 + 1, NDOF)), np.zeros((n // 100 + 1, NDOF))
-    fast.run(p, h, n, 100, rq, rv, q0, 0, 0.0, 0, -1)  # (all arguments: the one compilation of run)
+    fast.run(p, h, n, 100, rq, rv, q0, 0, 0.0, 0)  # (all arguments: the one compilation of run)
     bend = np.abs(rq[:, 4:]).max(axis=1)
     assert bend[0] == pytest.approx(0.08)
     assert bend[-1] < 1e-3 * bend[0]
@@ -136,7 +136,7 @@ def test_static_tip_deflection_matches_the_cantilever_formula(ks):
     h = min(1e-3, 0.02 / w1)
     n = int(t_settle / h) + 2
     rq, rv = np.zeros((2, NDOF)), np.zeros((2, NDOF))
-    fast.run(p, h, n, n, rq, rv, np.zeros(NDOF), 0, 0.0, 0, -1)
+    fast.run(p, h, n, n, rq, rv, np.zeros(NDOF), 0, 0.0, 0)
     tip = chain.joint_positions(rq[1], p)[-1]
     discrete = chain.static_tip_deflection_m(load, length, ks, N, DEFAULT_PARAMETERS.joint_spring_factor)
     continuum = load * length ** 3 / (3 * ks * length)  # P L³ / (3 EI), EI = K_s L (paper eq. 6)

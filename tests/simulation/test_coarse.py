@@ -101,15 +101,14 @@ def test_a_soft_ringing_fin_takes_no_coarse_step_while_it_rings():
 
 def test_whole_runs_for_the_fits_take_whole_steps():
     # evaluate_batch(periodic=False) is the fits' smooth response: every run to the end, no coarse steps
-    # (and every step factored: test_reuse.py)
     from fishfab.simulation import evaluate_batch
 
     genes = np.array([SLOW_SMALL, (0.5, 0.5, 0.035, 0.010, 0.02)])
     prows = _row(genes)
     n, h = fast.default_steps(prows, 10.0)
     whole = evaluate_batch(genes, periodic=False, parallel=False).speed_m_s
-    plain = fast.speeds_serial(prows, h, n, periodic_tol=0.0, coarse_m=1, factor_reuse=0)[0]
-    coarse = fast.speeds_serial(prows, h, n, periodic_tol=0.0, factor_reuse=0)[0]
+    plain = fast.speeds_serial(prows, h, n, periodic_tol=0.0, coarse_m=1)[0]
+    coarse = fast.speeds_serial(prows, h, n, periodic_tol=0.0)[0]
     assert np.array_equal(whole, plain) and not np.array_equal(whole, coarse)
 
 
