@@ -22,7 +22,7 @@ $(VENV)/.fishfab-installed-%: pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.$(if $(filter default,$*),,[$*])'
-	$(BIN)/python -m fishfab.simulation.warmup
+	$(BIN)/python -m fishfab.simulation.warmup || echo 'fishfab: the warm-up failed; the kernels compile on first use instead' >&2
 	@touch $@
 
 # export writes STEP files too: the cad extra

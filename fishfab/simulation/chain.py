@@ -620,7 +620,8 @@ def tree_factor(q, p, dj, P, chi, H, B):
     with the joint-diagonal terms dj (n,) [kg·m²], γc_j + γ²k_j of the joints in a step). P (N+1, 2) [m]
     and chi (N, 3) must be those of q (kinematics); fills H (N, 6) [per joint: the distal articulated
     inertia's column of the joint, 1/D_j, the segment before it as Δ n̂] and B (4, 3) [the body's 3 × 3
-    system, _body_factor]. Returns False if A is not positive definite (a D_j or the body's system).
+    system, _body_factor]. Only the joints' dj[4:] count (the body's coordinates and θ0 have no spring or
+    damper; linear_diagonal). Returns False if A is not positive definite (a D_j or the body's system).
 
     Each segment's kinetic energy is ½ tᵀ I t in its twist t = (ω, u) (rate, velocity of its root
     [rad/s, m/s]) with I of _with_segment (the added mass acts on the normal velocity only): the M of
@@ -672,14 +673,15 @@ def tree_solve(p, H, B, b, x3, x, U):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def step_system(q, v, p, xm, gam, K, qh, e, dj, factor, x3, F, mvh, out, P, VP, AB, chi, chid, W, H, B, U):
-    """Fill out (n,) with the solution x of (M + diag(dj)) x = M xm + γ (F − K qh − e), x_3 = x3 prescribed,
-    at the state (q, v): F = F(q, v) (left in F, as assemble_fast computes it), M = M(q) (its product
-    M xm left in mvh, as mass_times computes it), factored anew (chain.tree_factor, into H and B) when
-    `factor`, else with the factor already in H and B. The three in one pass down the chain and one back up
-    (the tip-to-root recursions of the forces, of M xm, of the factor and of the solve side by side, which
-    the processor overlaps), the same numbers as assemble_fast, mass_times, tree_factor and tree_solve one
-    after the other. Units as those. Returns False if a factored matrix is not positive definite."""
+def step_system(q, v, p, xm, gam, K, qh, dj, x3, F, mvh, out, P, VP, AB, chi, chid, W, H, B, U):
+    """Fill out (n,) with the solution x of (M + diag(dj)) x = M xm + γ (F − K qh), x_3 = x3 prescribed (a
+    linearly implicit step's system), at the state (q, v): F = F(q, v) (left in F, as assemble_fast
+    computes it), M = M(q) (its product M xm left in mvh, as mass_times computes it), factored into H and B
+    (as tree_factor: a later tree_solve re-solves with it). All in one pass down the chain and one back
+    up (the tip-to-root recursions of the forces, of M xm, of the factor and of the solve side by side,
+    which the processor overlaps): the same numbers as assemble_fast, mass_times, tree_factor and
+    tree_solve one after the other. Units as those; P, VP, AB, chi, chid, W, U scratch as theirs. Returns
+    False if the matrix is not positive definite."""
     nseg, n, d, d2, d3, madd, ms, mt, cdf = fin_constants(p)
     c = p[I_ROOT]
     psi = q[2]
@@ -761,7 +763,6 @@ def step_system(q, v, p, xm, gam, K, qh, e, dj, factor, x3, F, mvh, out, P, VP, 
     bw = 0.0
     bx = 0.0
     by = 0.0
-    ok = True
     for s in range(nseg - 1, -1, -1):
         mx = chi[s, 1]
         my = chi[s, 2]
@@ -787,31 +788,25 @@ def step_system(q, v, p, xm, gam, K, qh, e, dj, factor, x3, F, mvh, out, P, VP, 
         sgy += W[s, 1]
         smo += W[s, 2]
         mvh[k] = smo - (px * sgy - py * sgx)
-        if factor:
-            ia, ibx, iby, icxx, icxy, icyy = _with_segment(ia, ibx, iby, icxx, icxy, icyy, nx, ny, d, d2, d3,
-                                                           madd, ms, mt)
+        ia, ibx, iby, icxx, icxy, icyy = _with_segment(ia, ibx, iby, icxx, icxy, icyy, nx, ny, d, d2, d3, madd, ms,
+                                                       mt)
         if s == 0:
             break
-        rhs_k = mvh[k] + gam * (F[k] - K[k] * qh[k] - e[k])
-        if factor:
-            dd = ia + dj[k]
-            if not dd > 0.0:
-                ok = False
-            rr = 1.0 / dd
-            ex = -d * chi[s - 1, 2]
-            ey = d * chi[s - 1, 1]
-            _store_joint(H, s, ia, ibx, iby, rr, ex, ey)
-            ia, ibx, iby, icxx, icxy, icyy = _across_joint(ia, ibx, iby, icxx, icxy, icyy, rr, ex, ey)
-        u = rhs_k + bw
+        dd = ia + dj[k]
+        if not dd > 0.0:
+            return False
+        rr = 1.0 / dd
+        ex = -d * chi[s - 1, 2]
+        ey = d * chi[s - 1, 1]
+        _store_joint(H, s, ia, ibx, iby, rr, ex, ey)
+        ia, ibx, iby, icxx, icxy, icyy = _across_joint(ia, ibx, iby, icxx, icxy, icyy, rr, ex, ey)
+        u = mvh[k] + gam * (F[k] - K[k] * qh[k]) + bw
         U[s] = u
         bw, bx, by = _back_through_joint(H, s, u, bw, bx, by)
-    if not ok:
-        return False
-    if factor:
-        ia += p[I_IMAG]
-        H[0, 0] = ia
-        H[0, 1] = ibx
-        H[0, 2] = iby
+    ia += p[I_IMAG]
+    H[0, 0] = ia
+    H[0, 1] = ibx
+    H[0, 2] = iby
     # the body: forces, masses, and (factored anew) its 3 × 3 system
     F[0] = ftx0 + ftx
     F[1] = fty0 + fty
@@ -824,11 +819,11 @@ def step_system(q, v, p, xm, gam, K, qh, e, dj, factor, x3, F, mvh, out, P, VP, 
     mvh[1] += (mxb - myb) * cp * sp * xm[0] + (mxb * sp * sp + myb * cp * cp) * xm[1]
     mvh[2] += (p[I_JB] + p[I_IMAG]) * xm[2] + p[I_IMAG] * xm[3]
     mvh[3] += p[I_IMAG] * (xm[2] + xm[3])
-    if factor and not p[I_CLAMP_BODY] > 0.5:
+    if not p[I_CLAMP_BODY] > 0.5:
         if not _body_factor(q, p, P, ia, ibx, iby, icxx, icxy, icyy, cp, sp, B):
             return False
-    _body_and_out(p, H, B, U, mvh[0] + gam * (F[0] - K[0] * qh[0] - e[0]), mvh[1] + gam * (F[1] - K[1] * qh[1] - e[1]),
-                  mvh[2] + gam * (F[2] - K[2] * qh[2] - e[2]), bw, bx, by, x3, out)
+    _body_and_out(p, H, B, U, mvh[0] + gam * (F[0] - K[0] * qh[0]), mvh[1] + gam * (F[1] - K[1] * qh[1]),
+                  mvh[2] + gam * (F[2] - K[2] * qh[2]), bw, bx, by, x3, out)
     return True
 
 

@@ -211,21 +211,20 @@ DIVERGED_RATE_RAD_S = 1000.0
 
 @njit(cache=True, error_model=ERROR_MODEL)
 def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, H, B, M, F, K, C, rhs, P, VP, AB, chi, chid, S,
-                   corrections, mvh, dj, W, U, zero):
+                   corrections, mvh, dj, W, U):
     """One linearly implicit step: (M̃ + γC + γ²K) v = M̃ v̂ + γ(F̃ − K q̂), q = q̂ + γ v, with θ0 = th_new,
-    θ0' = om_new prescribed. M̃, F̃ at the predicted state (qt, vt); the system formed, factored and solved
-    in O(N) without forming M̃ (chain.step_system; the factor left in H and B, M̃ v̂ in mvh). Each of `corrections` extra passes re-evaluates F̃ at the new state and re-solves with the
-    same factor (a cheap corrector: the explicit velocity terms of a stiff, quickly following fin would
-    otherwise lag by a step). M (n, n) is scratch for assemble_fast (its F only), W, U, dj scratch too;
-    zero (n,) holds zeros. Writes q, v; returns ok (False if the matrix is not positive definite)."""
+    θ0' = om_new prescribed. M̃, F̃ at the predicted state (qt, vt); the system formed, factored and
+    solved in O(N) without forming M̃ (chain.step_system: the factor left in H and B, M̃ v̂ in mvh). Each
+    of `corrections` extra passes re-evaluates F̃ at the new state and re-solves with the same factor (a
+    cheap corrector: the explicit velocity terms of a stiff, quickly following fin would otherwise lag
+    by a step). M (n, n) is scratch for assemble_fast (its F only), W, U, dj scratch too. Writes q, v;
+    returns ok (False if the matrix is not positive definite)."""
     n = q.shape[0]
     qt[3] = th_new
     vt[3] = om_new
     for i in range(n):
         dj[i] = gam * C[i] + gam * gam * K[i]
-    # (factor: a runtime bool, not the literal True: numba compiles a kernel once per literal value)
-    ok = step_system(qt, vt, p, vh, gam, K, qh, zero, dj, n > 0, om_new, F, mvh, rhs, P, VP, AB, chi, chid, W, H, B,
-                     U)
+    ok = step_system(qt, vt, p, vh, gam, K, qh, dj, om_new, F, mvh, rhs, P, VP, AB, chi, chid, W, H, B, U)
     if not ok:
         return False
     for it in range(corrections + 1):
@@ -233,7 +232,7 @@ def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, H, B, M, F, K, 
             for i in range(n):
                 qt[i] = q[i]
                 vt[i] = v[i]
-            # (need_M a runtime False, as above)
+            # (need_M a runtime False, not the literal: numba compiles a kernel once per literal value)
             assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, n < 0)
             for i in range(n):
                 rhs[i] = mvh[i] + gam * (F[i] - K[i] * qh[i])
@@ -535,7 +534,6 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     mvh = np.zeros(n)
     dj = np.zeros(n)
     W = np.zeros((nseg + 1, 4))
-    zero = np.zeros(n)
     U = np.zeros(nseg)
     # a step's factor (chain.step_system, kept for its corrector passes): per joint, and the body's 3 × 3
     Hf = np.zeros((nseg, 6))
@@ -722,7 +720,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                     vp[i] = v[i]
                 work += 1 + corr
                 ok = _implicit_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, Hf, Bf, M, F, K, Cw if bdf3_ring else C,
-                                    rhs, P, VP, AB, chi, chid, S, corr, mvh, dj, W, U, zero) and ok
+                                    rhs, P, VP, AB, chi, chid, S, corr, mvh, dj, W, U) and ok
                 if whole:
                     n_whole = n_whole + 1 if (have_history and h_hist == H) else 1
                 else:

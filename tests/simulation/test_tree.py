@@ -133,32 +133,19 @@ def test_the_tree_solve_is_the_dense_solve_of_the_assembled_matrix():
     assert worst < 1e-8
 
 
-def test_the_tree_factor_refuses_a_matrix_that_is_not_positive_definite():
-    p, q, v, dj, _b, _x3 = _cases()[0]
-    P, VP, AB, chi, chid = _scratch()
-    chain.kinematics(q, v, p, P, VP, AB, chi, chid)
-    H, B = np.zeros((N, 6)), np.zeros((4, 3))
-    bad = dj.copy()
-    bad[7] = -1.0  # a joint with a negative "spring" far beyond its inertia
-    assert not chain.tree_factor(q, p, bad, P, chi, H, B)
-    heavy = p.copy()
-    heavy[I_MX] = -1.0  # a body with negative mass
-    assert not chain.tree_factor(q, heavy, dj, P, chi, H, B)
-
-
 def test_one_pass_step_system_is_the_kernels_one_after_the_other_bitwise():
     rng = np.random.default_rng(4)
     for p, q, v, dj, _b, x3 in _cases():
         K, C = np.zeros(NDOF), np.zeros(NDOF)
         chain.linear_diagonal(p, K, C)
-        xm, qh, e, gam = rng.normal(size=NDOF), rng.normal(size=NDOF) * 0.1, rng.normal(size=NDOF) * 1e-3, 1e-3
+        xm, qh, gam = rng.normal(size=NDOF), rng.normal(size=NDOF) * 0.1, 1e-3
         # one after the other
         M, F = np.zeros((NDOF, NDOF)), np.zeros(NDOF)
         P, VP, AB, chi, chid = _scratch()
         chain.assemble_fast(q, v, p, M, F, P, VP, AB, chi, chid, np.zeros((N + 1, chain._NS)), False)
         mvh = np.zeros(NDOF)
         chain.mass_times(q, p, xm, mvh, P, chi, np.zeros((N + 1, 4)))
-        rhs = mvh + gam * (F - K * qh - e)
+        rhs = mvh + gam * (F - K * qh)
         H, B, U, x = np.zeros((N, 6)), np.zeros((4, 3)), np.zeros(N), np.zeros(NDOF)
         assert chain.tree_factor(q, p, dj, P, chi, H, B)
         chain.tree_solve(p, H, B, rhs, x3, x, U)
@@ -166,56 +153,104 @@ def test_one_pass_step_system_is_the_kernels_one_after_the_other_bitwise():
         F2, mvh2, out = np.zeros(NDOF), np.zeros(NDOF), np.zeros(NDOF)
         P2, VP2, AB2, chi2, chid2 = _scratch()
         H2, B2, U2, W2 = np.zeros((N, 6)), np.zeros((4, 3)), np.zeros(N), np.zeros((N + 1, 4))
-        assert chain.step_system(q, v, p, xm, gam, K, qh, e, dj, True, x3, F2, mvh2, out, P2, VP2, AB2, chi2, chid2,
-                                 W2, H2, B2, U2)
+        assert chain.step_system(q, v, p, xm, gam, K, qh, dj, x3, F2, mvh2, out, P2, VP2, AB2, chi2, chid2, W2, H2,
+                                 B2, U2)
         assert np.array_equal(F2, F) and np.array_equal(mvh2, mvh) and np.array_equal(out, x)
         assert np.array_equal(H2, H) and np.array_equal(B2, B)
         assert np.array_equal(P2, P) and np.array_equal(chi2, chi)
-        # with the factor kept (factor False): the same solution from H, B as they are
-        out2 = np.zeros(NDOF)
-        chain.step_system(q, v, p, xm, gam, K, qh, e, dj, False, x3, F2, mvh2, out2, P2, VP2, AB2, chi2, chid2, W2,
-                          H2, B2, U2)
-        assert np.array_equal(out2, x)
 
 
-def test_the_implicit_step_solves_its_linear_system():
+def test_not_positive_definite_is_refused_by_the_factor_the_one_pass_step_and_the_implicit_step():
+    p, q, v, dj, _b, _x3 = _cases()[0]
+    P, VP, AB, chi, chid = _scratch()
+    chain.kinematics(q, v, p, P, VP, AB, chi, chid)
+    H, B = np.zeros((N, 6)), np.zeros((4, 3))
+    bad = dj.copy()
+    bad[7] = -1.0  # a joint with a negative "spring" far beyond its inertia
+    heavy = p.copy()
+    heavy[I_MX] = -1.0  # a body with negative mass
+    assert chain.tree_factor(q, p, dj, P, chi, H, B)
+    assert not chain.tree_factor(q, p, bad, P, chi, H, B)
+    assert not chain.tree_factor(q, heavy, dj, P, chi, H, B)
+    z = np.zeros(NDOF)
+    for row, d in ((p, bad), (heavy, dj)):
+        assert not chain.step_system(q, v, row, z, 1e-3, z, z, d, 0.0, np.zeros(NDOF), np.zeros(NDOF),
+                                     np.zeros(NDOF), *_scratch(), np.zeros((N + 1, 4)), H, B, np.zeros(N))
+    C = np.zeros(NDOF)
+    C[7] = -1e4  # γC = -1 at γ = 1e-4: the step's matrix is not positive definite
+    assert not _step(p, C * 0.0, C, q, v, q, v, 1e-4, 0.1, 0.0, 0)[2]
+
+
+def _step(p, K, C, qt, vt, qh, vh, gam, th, om, corrections):
+    """(q, v, ok) of fast._implicit_step."""
+    q, v = np.zeros(NDOF), np.zeros(NDOF)
+    P, VP, AB, chi, chid = _scratch()
+    ok = fast._implicit_step(p, qt.copy(), vt.copy(), qh, vh, gam, th, om, q, v, np.zeros((N, 6)), np.zeros((4, 3)),
+                             np.zeros((NDOF, NDOF)), np.zeros(NDOF), K, C, np.zeros(NDOF), P, VP, AB, chi, chid,
+                             np.zeros((N + 1, chain._NS)), corrections, np.zeros(NDOF), np.zeros(NDOF),
+                             np.zeros((N + 1, 4)), np.zeros(N))
+    return q, v, ok
+
+
+def _dense_step(p, K, C, qs, vs, mvh_at, qh, vh, gam, om):
+    """The dense solution of (M̃ + γC + γ²K) v = M̃ v̂ + γ(F − K q̂), M̃ at mvh_at, F at (qs, vs), θ0' = om."""
+    M_pred, _F, _P, _chi = _assembled(mvh_at[0], mvh_at[1], p)
+    _M, F, _P, _chi = _assembled(qs, vs, p)
+    clamped = p[I_CLAMP_BODY] > 0.5
+    A = M_pred + np.diag(gam * C + gam * gam * K)
+    rhs = M_pred @ vh + gam * (F - K * qh)
+    if clamped:
+        A[:3, :], A[:, :3] = 0.0, 0.0
+        A[0, 0] = A[1, 1] = A[2, 2] = 1.0
+        rhs[:3] = 0.0
+    rhs -= A[:, 3] * om
+    A[3, :], A[:, 3], A[3, 3], rhs[3] = 0.0, 0.0, 1.0, om
+    return np.linalg.solve(A, rhs)
+
+
+@pytest.mark.parametrize("clamp", [0.0, 1.0])
+def test_the_implicit_step_solves_its_linear_system_and_its_corrector_passes(clamp):
     """fast._implicit_step's velocity is the dense solution of (M̃ + γC + γ²K) v = M̃ v̂ + γ(F̃ − K q̂) at its
-    predictor, θ0' prescribed, and q = q̂ + γ v (no corrector pass)."""
+    predictor, θ0' prescribed, and q = q̂ + γ v; each corrector pass re-solves with F at the state the pass
+    before left and the same matrix (M̃ and its factor of the predictor)."""
     rng = np.random.default_rng(8)
     for model in ("paper", "tank"):
-        p = np.ascontiguousarray(_row("best_energy", model))
+        p = np.ascontiguousarray(_row("best_energy", model)).copy()
+        p[I_CLAMP_BODY] = clamp
         K, C = np.zeros(NDOF), np.zeros(NDOF)
         chain.linear_diagonal(p, K, C)
-        for _ in range(4):
+        for _ in range(3):
             qt, vt = rng.normal(size=NDOF) * 0.3, rng.normal(size=NDOF) * 0.5
             qh, vh = qt + rng.normal(size=NDOF) * 1e-3, vt + rng.normal(size=NDOF) * 1e-2
+            if clamp:
+                for a in (qt, vt, qh, vh):
+                    a[:3] = 0.0
             gam, th, om = 6 * 2e-3 / 11, 0.2, -1.5
-            q, v = np.zeros(NDOF), np.zeros(NDOF)
-            P, VP, AB, chi, chid = _scratch()
-            ok = fast._implicit_step(p, qt.copy(), vt.copy(), qh, vh, gam, th, om, q, v, np.zeros((N, 6)),
-                                     np.zeros((4, 3)), np.zeros((NDOF, NDOF)), np.zeros(NDOF), K, C, np.zeros(NDOF),
-                                     P, VP, AB, chi, chid, np.zeros((N + 1, chain._NS)), 0, np.zeros(NDOF),
-                                     np.zeros(NDOF), np.zeros((N + 1, 4)), np.zeros(N), np.zeros(NDOF))
-            assert ok
             qs, vs = qt.copy(), vt.copy()
             qs[3], vs[3] = th, om
-            M, F, _P, _chi = _assembled(qs, vs, p)
-            A = M + np.diag(gam * C + gam * gam * K)
-            rhs = M @ vh + gam * (F - K * qh)
-            rhs -= A[:, 3] * om
-            A[3, :], A[:, 3], A[3, 3], rhs[3] = 0.0, 0.0, 1.0, om
-            want = np.linalg.solve(A, rhs)
-            assert np.allclose(v, want, rtol=0, atol=1e-9 * np.abs(want).max())
             free = np.arange(NDOF) != 3  # (θ0 is the actuator's, not q̂ + γ θ0')
-            assert np.allclose(q[free], (qh + gam * want)[free], rtol=0, atol=1e-12 * np.abs(q).max())
-            assert v[3] == om and q[3] == th
+            want_q, want_v = qs, vs
+            for corrections in range(3):
+                # the dense reference: the pass before's state for F, the predictor's M̃ throughout
+                want_v = _dense_step(p, K, C, want_q, want_v, (qs, vs), qh, vh, gam, om)
+                want_q = qh + gam * want_v
+                want_q[3] = th
+                q, v, ok = _step(p, K, C, qt, vt, qh, vh, gam, th, om, corrections)
+                assert ok
+                assert np.allclose(v, want_v, rtol=0, atol=1e-9 * np.abs(want_v).max())
+                assert np.allclose(q[free], want_q[free], rtol=0, atol=1e-12 * np.abs(q).max())
+                assert v[3] == om and q[3] == th
+                if clamp:
+                    assert np.all(v[:3] == 0.0) and np.all(q[:3] == 0.0)
 
 
-def test_an_impact_conserves_the_free_coordinates_momentum():
+@pytest.mark.parametrize("clamp", [0.0, 1.0])
+def test_an_impact_conserves_the_free_coordinates_momentum(clamp):
     """fast._impact: θ0' jumps by dv3 and the free velocities by −M_rr⁻¹ M_r3 dv3, so M (Δv) vanishes on
-    every free row."""
+    every free row (and a clamped body does not move)."""
     rng = np.random.default_rng(2)
-    p = np.ascontiguousarray(_row("best_speed", "tank"))
+    p = np.ascontiguousarray(_row("best_speed", "tank")).copy()
+    p[I_CLAMP_BODY] = clamp
     for _ in range(4):
         q, v = rng.normal(size=NDOF) * 0.3, rng.normal(size=NDOF)
         v2 = v.copy()
@@ -227,4 +262,7 @@ def test_an_impact_conserves_the_free_coordinates_momentum():
         M, _F, _P, _chi = _assembled(q, v, p)
         mom = M @ dv
         mom[3] = 0.0
+        if clamp:
+            assert np.all(dv[:3] == 0.0)
+            mom[:3] = 0.0  # (the clamp's reaction)
         assert np.max(np.abs(mom)) <= 1e-12 * np.abs(M).max() * np.abs(dv).max()
