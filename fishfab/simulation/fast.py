@@ -209,7 +209,9 @@ DIVERGED_SPEED_M_S = 5.0
 DIVERGED_RATE_RAD_S = 1000.0
 
 
-@njit(cache=True, error_model=ERROR_MODEL)
+# inlined into run (numba's IR inlining): a call with its ~30 array arguments cost 13-15 % of a run, and
+# inlining it adds no compilation (run is its only caller in the kernels)
+@njit(cache=True, error_model=ERROR_MODEL, inline="always")
 def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, H, B, M, F, K, C, rhs, P, VP, AB, chi, chid, S,
                    corrections, mvh, dj, W, U):
     """One linearly implicit step: (M̃ + γC + γ²K) v = M̃ v̂ + γ(F̃ − K q̂), q = q̂ + γ v, with θ0 = th_new,
