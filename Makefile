@@ -2,7 +2,7 @@
 # Each target installs into .venv/ what its job needs: fishfab's default install plus the extras of
 # pyproject.toml it names (one stamp per set of extras). The venv is made when missing, and a set is
 # installed again when pyproject.toml is newer than its stamp. Each install ends by compiling the
-# simulator's numba kernels into their on-disk cache (fishfab.simulation.warmup, ~50 s the first time,
+# simulator's numba kernels into their on-disk cache (fishfab.simulation.warmup, ~45 s the first time,
 # a load after that), so that the first command run afterwards does not wait for numba.
 PYTHON ?= python3
 VENV := .venv

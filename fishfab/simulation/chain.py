@@ -673,15 +673,16 @@ def tree_solve(p, H, B, b, x3, x, U):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def step_system(q, v, p, xm, gam, K, qh, dj, x3, F, mvh, out, P, VP, AB, chi, chid, W, H, B, U):
+def step_system(q, v, p, xm, gam, K, qh, dj, x3, F, mvh, out, P, VP, AB, chi, chid, W, H, B, U, again):
     """Fill out (n,) with the solution x of (M + diag(dj)) x = M xm + γ (F − K qh), x_3 = x3 prescribed (a
     linearly implicit step's system), at the state (q, v): F = F(q, v) (left in F, as assemble_fast
     computes it), M = M(q) (its product M xm left in mvh, as mass_times computes it), factored into H and B
-    (as tree_factor: a later tree_solve re-solves with it). All in one pass down the chain and one back
-    up (the tip-to-root recursions of the forces, of M xm, of the factor and of the solve side by side,
-    which the processor overlaps): the same numbers as assemble_fast, mass_times, tree_factor and
-    tree_solve one after the other. Units as those; P, VP, AB, chi, chid, W, U scratch as theirs. Returns
-    False if the matrix is not positive definite."""
+    (as tree_factor). All in one pass down the chain and one back up (the tip-to-root recursions of the
+    forces, of M xm, of the factor and of the solve side by side, which the processor overlaps): the same
+    numbers as assemble_fast, mass_times, tree_factor and tree_solve one after the other. With `again`
+    (a corrector pass) only F is new: M xm is the mvh given and the factor the one in H and B (as
+    assemble_fast's F and tree_solve); dj and xm are then not read. Units as those; P, VP, AB, chi,
+    chid, W, U scratch as theirs. Returns False if the matrix is not positive definite."""
     nseg, n, d, d2, d3, madd, ms, mt, cdf = fin_constants(p)
     c = p[I_ROOT]
     psi = q[2]
@@ -726,6 +727,8 @@ def step_system(q, v, p, xm, gam, K, qh, dj, x3, F, mvh, out, P, VP, AB, chi, ch
         VP[s + 1, 1] = VP[s, 1] + d * angd * mx
         AB[s + 1, 0] = AB[s, 0] - d * angd * angd * mx
         AB[s + 1, 1] = AB[s, 1] - d * angd * angd * my
+        if again:
+            continue
         nx = -my
         ny = mx
         a = ux * nx + uy * ny
@@ -739,8 +742,9 @@ def step_system(q, v, p, xm, gam, K, qh, dj, x3, F, mvh, out, P, VP, AB, chi, ch
         fy += gy
         ux += d * om * nx
         uy += d * om * ny
-    mvh[0] = fx
-    mvh[1] = fy
+    if not again:
+        mvh[0] = fx
+        mvh[1] = fy
     # ---- tip to root: the forces (as assemble_fast), M xm (as mass_times), the factor (as tree_factor)
     # and the solve's linear terms (as tree_solve) ----
     ftx, fty = tip_force(p, chi, VP, nseg, madd)
@@ -784,42 +788,45 @@ def step_system(q, v, p, xm, gam, K, qh, dj, x3, F, mvh, out, P, VP, AB, chi, ch
         s15 = s15 + gxs * px + gys * py + cs
         k = 3 + s
         F[k] = s15 - (s13 * px + s14 * py) + (-(tipy - py) * ftx + (tipx - px) * fty)
-        sgx += W[s, 0]
-        sgy += W[s, 1]
-        smo += W[s, 2]
-        mvh[k] = smo - (px * sgy - py * sgx)
-        ia, ibx, iby, icxx, icxy, icyy = _with_segment(ia, ibx, iby, icxx, icxy, icyy, nx, ny, d, d2, d3, madd, ms,
-                                                       mt)
+        if not again:
+            sgx += W[s, 0]
+            sgy += W[s, 1]
+            smo += W[s, 2]
+            mvh[k] = smo - (px * sgy - py * sgx)
+            ia, ibx, iby, icxx, icxy, icyy = _with_segment(ia, ibx, iby, icxx, icxy, icyy, nx, ny, d, d2, d3, madd,
+                                                           ms, mt)
         if s == 0:
             break
-        dd = ia + dj[k]
-        if not dd > 0.0:
-            return False
-        rr = 1.0 / dd
-        ex = -d * chi[s - 1, 2]
-        ey = d * chi[s - 1, 1]
-        _store_joint(H, s, ia, ibx, iby, rr, ex, ey)
-        ia, ibx, iby, icxx, icxy, icyy = _across_joint(ia, ibx, iby, icxx, icxy, icyy, rr, ex, ey)
+        if not again:
+            dd = ia + dj[k]
+            if not dd > 0.0:
+                return False
+            rr = 1.0 / dd
+            ex = -d * chi[s - 1, 2]
+            ey = d * chi[s - 1, 1]
+            _store_joint(H, s, ia, ibx, iby, rr, ex, ey)
+            ia, ibx, iby, icxx, icxy, icyy = _across_joint(ia, ibx, iby, icxx, icxy, icyy, rr, ex, ey)
         u = mvh[k] + gam * (F[k] - K[k] * qh[k]) + bw
         U[s] = u
         bw, bx, by = _back_through_joint(H, s, u, bw, bx, by)
-    ia += p[I_IMAG]
-    H[0, 0] = ia
-    H[0, 1] = ibx
-    H[0, 2] = iby
     # the body: forces, masses, and (factored anew) its 3 × 3 system
     F[0] = ftx0 + ftx
     F[1] = fty0 + fty
     F[2] = s15 - (s13 * q[0] + s14 * q[1]) + (-(tipy - q[1]) * ftx + (tipx - q[0]) * fty)
     body_terms(q, v, p, B, F, n < 0)
-    mvh[2] = smo - (q[0] * sgy - q[1] * sgx)
-    mxb = p[I_MX]
-    myb = p[I_MY]
-    mvh[0] += (mxb * cp * cp + myb * sp * sp) * xm[0] + (mxb - myb) * cp * sp * xm[1]
-    mvh[1] += (mxb - myb) * cp * sp * xm[0] + (mxb * sp * sp + myb * cp * cp) * xm[1]
-    mvh[2] += (p[I_JB] + p[I_IMAG]) * xm[2] + p[I_IMAG] * xm[3]
-    mvh[3] += p[I_IMAG] * (xm[2] + xm[3])
-    if not p[I_CLAMP_BODY] > 0.5:
+    if not again:
+        ia += p[I_IMAG]
+        H[0, 0] = ia
+        H[0, 1] = ibx
+        H[0, 2] = iby
+        mvh[2] = smo - (q[0] * sgy - q[1] * sgx)
+        mxb = p[I_MX]
+        myb = p[I_MY]
+        mvh[0] += (mxb * cp * cp + myb * sp * sp) * xm[0] + (mxb - myb) * cp * sp * xm[1]
+        mvh[1] += (mxb - myb) * cp * sp * xm[0] + (mxb * sp * sp + myb * cp * cp) * xm[1]
+        mvh[2] += (p[I_JB] + p[I_IMAG]) * xm[2] + p[I_IMAG] * xm[3]
+        mvh[3] += p[I_IMAG] * (xm[2] + xm[3])
+    if not again and not p[I_CLAMP_BODY] > 0.5:
         if not _body_factor(q, p, P, ia, ibx, iby, icxx, icxy, icyy, cp, sp, B):
             return False
     _body_and_out(p, H, B, U, mvh[0] + gam * (F[0] - K[0] * qh[0]), mvh[1] + gam * (F[1] - K[1] * qh[1]),

@@ -46,7 +46,7 @@ import numpy as np
 from numba import njit, prange
 
 from .actuator import advance, calm
-from .chain import _NS, assemble_fast, kinematics, linear_diagonal, step_system, tree_factor, tree_solve
+from .chain import linear_diagonal, step_system
 from .parameters import (
     I_CJ,
     I_FREQ,
@@ -212,21 +212,22 @@ DIVERGED_RATE_RAD_S = 1000.0
 # inlined into run (numba's IR inlining): a call with its ~30 array arguments cost 13-15 % of a run, and
 # inlining it adds no compilation (run is its only caller in the kernels)
 @njit(cache=True, error_model=ERROR_MODEL, inline="always")
-def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, H, B, M, F, K, C, rhs, P, VP, AB, chi, chid, S,
+def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, H, B, F, K, C, rhs, P, VP, AB, chi, chid,
                    corrections, mvh, dj, W, U):
     """One linearly implicit step: (M̃ + γC + γ²K) v = M̃ v̂ + γ(F̃ − K q̂), q = q̂ + γ v, with θ0 = th_new,
     θ0' = om_new prescribed. M̃, F̃ at the predicted state (qt, vt); the system formed, factored and
     solved in O(N) without forming M̃ (chain.step_system: the factor left in H and B, M̃ v̂ in mvh). Each
     of `corrections` extra passes re-evaluates F̃ at the new state and re-solves with the same factor (a
     cheap corrector: the explicit velocity terms of a stiff, quickly following fin would otherwise lag
-    by a step). M (n, n) is scratch for assemble_fast (its F only), W, U, dj scratch too. Writes q, v;
+    by a step; chain.step_system again). P, VP, AB, chi, chid, W, U, dj are scratch. Writes q, v;
     returns ok (False if the matrix is not positive definite)."""
     n = q.shape[0]
     qt[3] = th_new
     vt[3] = om_new
     for i in range(n):
         dj[i] = gam * C[i] + gam * gam * K[i]
-    ok = step_system(qt, vt, p, vh, gam, K, qh, dj, om_new, F, mvh, rhs, P, VP, AB, chi, chid, W, H, B, U)
+    # (again: a runtime bool, not the literal False / True: numba compiles a kernel once per literal value)
+    ok = step_system(qt, vt, p, vh, gam, K, qh, dj, om_new, F, mvh, rhs, P, VP, AB, chi, chid, W, H, B, U, n < 0)
     if not ok:
         return False
     for it in range(corrections + 1):
@@ -234,11 +235,8 @@ def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, H, B, M, F, K, 
             for i in range(n):
                 qt[i] = q[i]
                 vt[i] = v[i]
-            # (need_M a runtime False, not the literal: numba compiles a kernel once per literal value)
-            assemble_fast(qt, vt, p, M, F, P, VP, AB, chi, chid, S, n < 0)
-            for i in range(n):
-                rhs[i] = mvh[i] + gam * (F[i] - K[i] * qh[i])
-            tree_solve(p, H, B, rhs, om_new, rhs, U)
+            # F at the new state, re-solved with the step's M̃ v̂ and factor
+            step_system(qt, vt, p, vh, gam, K, qh, dj, om_new, F, mvh, rhs, P, VP, AB, chi, chid, W, H, B, U, n > 0)
         for i in range(n):
             v[i] = rhs[i]
             q[i] = qh[i] + gam * rhs[i]
@@ -247,20 +245,18 @@ def _implicit_step(p, qt, vt, qh, vh, gam, th_new, om_new, q, v, H, B, M, F, K, 
     return ok
 
 
-@njit(cache=True, error_model=ERROR_MODEL)
-def _impact(p, q, v, dv3, F, rhs, P, VP, AB, chi, chid, H, B, dj, U):
+@njit(cache=True, error_model=ERROR_MODEL, inline="always")
+def _impact(p, q, v, dv3, F, rhs, P, VP, AB, chi, chid, H, B, dj, U, W, mvh):
     """Apply the impulsive velocity jump of an actuator stop impact: θ0' changes by dv3 [rad/s] and
     the free velocities change by −M_rr⁻¹ M_r3 dv3 (generalized momentum of the free coordinates
-    is conserved through the impact); M factored by chain.tree_factor (into H, B; dj, U scratch)."""
+    is conserved through the impact): chain.step_system with no joint terms and a zero right-hand side
+    (γ = 0, M·0), M factored at q (into H, B; the rest scratch)."""
     n = q.shape[0]
-    kinematics(q, v, p, P, VP, AB, chi, chid)
     for i in range(n):
         dj[i] = 0.0
-        rhs[i] = 0.0
-    ok = tree_factor(q, p, dj, P, chi, H, B)
+    ok = step_system(q, v, p, dj, 0.0, dj, dj, dj, dv3, F, mvh, rhs, P, VP, AB, chi, chid, W, H, B, U, n < 0)
     if not ok:
         return False
-    tree_solve(p, H, B, rhs, dv3, rhs, U)
     for i in range(n):
         v[i] += rhs[i]
     return ok
@@ -522,7 +518,6 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     vt = np.zeros(n)
     qh = np.zeros(n)
     vh = np.zeros(n)
-    M = np.zeros((n, n))
     F = np.zeros(n)
     K = np.zeros(n)
     C = np.zeros(n)
@@ -532,7 +527,6 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
     AB = np.zeros((nseg + 1, 2))
     chi = np.zeros((nseg, 3))
     chid = np.zeros(nseg)
-    S = np.zeros((nseg + 1, _NS))
     mvh = np.zeros(n)
     dj = np.zeros(n)
     W = np.zeros((nseg + 1, 4))
@@ -721,8 +715,8 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                     qp[i] = q[i]
                     vp[i] = v[i]
                 work += 1 + corr
-                ok = _implicit_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, Hf, Bf, M, F, K, Cw if bdf3_ring else C,
-                                    rhs, P, VP, AB, chi, chid, S, corr, mvh, dj, W, U) and ok
+                ok = _implicit_step(p, qt, vt, qh, vh, gam, th_a, om_a, q, v, Hf, Bf, F, K, Cw if bdf3_ring else C,
+                                    rhs, P, VP, AB, chi, chid, corr, mvh, dj, W, U) and ok
                 if whole:
                     n_whole = n_whole + 1 if (have_history and h_hist == H) else 1
                 else:
@@ -770,7 +764,7 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
             if hit == 2:
                 continue
             work += 1
-            ok = _impact(p, q, v, om_post - om, F, rhs, P, VP, AB, chi, chid, Hf, Bf, dj, U) and ok
+            ok = _impact(p, q, v, om_post - om, F, rhs, P, VP, AB, chi, chid, Hf, Bf, dj, U, W, mvh) and ok
             om = om_post
             v[3] = om
         # (a step the sub-step loop did not finish would skip time: flagged, never a number)

@@ -2,7 +2,7 @@
 
 The fast path's kernels (fast.py, chain.py, actuator.py) and the reference's compiled right-hand side
 are compiled on first use and cached on disk (numba's `cache=True`: `__pycache__` beside the sources,
-or NUMBA_CACHE_DIR). A first `fishfab simulate` with an empty cache spends ~20 s compiling; the
+or NUMBA_CACHE_DIR). A first `fishfab simulate` with an empty cache spends ~17 s compiling; the
 Makefile's set-up runs this module once after installing, so that the first command a user types
 loads compiled code instead (~2 s). Run it by hand after installing some other way:
 

@@ -154,10 +154,19 @@ def test_one_pass_step_system_is_the_kernels_one_after_the_other_bitwise():
         P2, VP2, AB2, chi2, chid2 = _scratch()
         H2, B2, U2, W2 = np.zeros((N, 6)), np.zeros((4, 3)), np.zeros(N), np.zeros((N + 1, 4))
         assert chain.step_system(q, v, p, xm, gam, K, qh, dj, x3, F2, mvh2, out, P2, VP2, AB2, chi2, chid2, W2, H2,
-                                 B2, U2)
+                                 B2, U2, False)
         assert np.array_equal(F2, F) and np.array_equal(mvh2, mvh) and np.array_equal(out, x)
         assert np.array_equal(H2, H) and np.array_equal(B2, B)
         assert np.array_equal(P2, P) and np.array_equal(chi2, chi)
+        # again (a corrector pass): F at another state, the same M xm and factor: assemble_fast's F and tree_solve
+        q2, v2 = q + rng.normal(size=NDOF) * 0.01, v + rng.normal(size=NDOF) * 0.1
+        chain.assemble_fast(q2, v2, p, M, F, P, VP, AB, chi, chid, np.zeros((N + 1, chain._NS)), False)
+        chain.tree_solve(p, H, B, mvh + gam * (F - K * qh), x3, x, U)
+        out2, garbage = np.zeros(NDOF), np.full(NDOF, np.nan)  # (xm and dj are not read)
+        assert chain.step_system(q2, v2, p, garbage, gam, K, qh, garbage, x3, F2, mvh2, out2, P2, VP2, AB2, chi2,
+                                 chid2, W2, H2, B2, U2, True)
+        assert np.array_equal(F2, F) and np.array_equal(out2, x) and np.array_equal(mvh2, mvh)
+        assert np.array_equal(H2, H) and np.array_equal(B2, B)
 
 
 def test_not_positive_definite_is_refused_by_the_factor_the_one_pass_step_and_the_implicit_step():
@@ -175,7 +184,7 @@ def test_not_positive_definite_is_refused_by_the_factor_the_one_pass_step_and_th
     z = np.zeros(NDOF)
     for row, d in ((p, bad), (heavy, dj)):
         assert not chain.step_system(q, v, row, z, 1e-3, z, z, d, 0.0, np.zeros(NDOF), np.zeros(NDOF),
-                                     np.zeros(NDOF), *_scratch(), np.zeros((N + 1, 4)), H, B, np.zeros(N))
+                                     np.zeros(NDOF), *_scratch(), np.zeros((N + 1, 4)), H, B, np.zeros(N), False)
     C = np.zeros(NDOF)
     C[7] = -1e4  # γC = -1 at γ = 1e-4: the step's matrix is not positive definite
     assert not _step(p, C * 0.0, C, q, v, q, v, 1e-4, 0.1, 0.0, 0)[2]
@@ -186,9 +195,8 @@ def _step(p, K, C, qt, vt, qh, vh, gam, th, om, corrections):
     q, v = np.zeros(NDOF), np.zeros(NDOF)
     P, VP, AB, chi, chid = _scratch()
     ok = fast._implicit_step(p, qt.copy(), vt.copy(), qh, vh, gam, th, om, q, v, np.zeros((N, 6)), np.zeros((4, 3)),
-                             np.zeros((NDOF, NDOF)), np.zeros(NDOF), K, C, np.zeros(NDOF), P, VP, AB, chi, chid,
-                             np.zeros((N + 1, chain._NS)), corrections, np.zeros(NDOF), np.zeros(NDOF),
-                             np.zeros((N + 1, 4)), np.zeros(N))
+                             np.zeros(NDOF), K, C, np.zeros(NDOF), P, VP, AB, chi, chid, corrections, np.zeros(NDOF),
+                             np.zeros(NDOF), np.zeros((N + 1, 4)), np.zeros(N))
     return q, v, ok
 
 
@@ -256,7 +264,7 @@ def test_an_impact_conserves_the_free_coordinates_momentum(clamp):
         v2 = v.copy()
         P, VP, AB, chi, chid = _scratch()
         assert fast._impact(p, q, v2, 2.5, np.zeros(NDOF), np.zeros(NDOF), P, VP, AB, chi, chid, np.zeros((N, 6)),
-                            np.zeros((4, 3)), np.zeros(NDOF), np.zeros(N))
+                            np.zeros((4, 3)), np.zeros(NDOF), np.zeros(N), np.zeros((N + 1, 4)), np.zeros(NDOF))
         dv = v2 - v
         assert dv[3] == pytest.approx(2.5, rel=1e-15)
         M, _F, _P, _chi = _assembled(q, v, p)
