@@ -681,7 +681,7 @@ def step_system(q, v, p, xm, gam, K, qh, dj, x3, F, mvh, out, P, VP, AB, chi, ch
     forces, of M xm, of the factor and of the solve side by side, which the processor overlaps): the same
     numbers as assemble_fast, mass_times, tree_factor and tree_solve one after the other. With `again`
     (a corrector pass) only F is new: M xm is the mvh given and the factor the one in H and B (as
-    assemble_fast's F and tree_solve); dj and xm are then not read. Units as those; P, VP, AB, chi,
+    assemble_fast's F and tree_solve); dj is then not read, nor xm used. Units as those; P, VP, AB, chi,
     chid, W, U scratch as theirs. Returns False if the matrix is not positive definite."""
     nseg, n, d, d2, d3, madd, ms, mt, cdf = fin_constants(p)
     c = p[I_ROOT]
