@@ -679,7 +679,10 @@ def step_system(q, v, p, xm, gam, K, qh, dj, x3, F, mvh, out, P, VP, AB, chi, ch
     computes it), M = M(q) (its product M xm left in mvh, as mass_times computes it), factored into H and B
     (as tree_factor). All in one pass down the chain and one back up (the tip-to-root recursions of the
     forces, of M xm, of the factor and of the solve side by side, which the processor overlaps): the same
-    numbers as assemble_fast, mass_times, tree_factor and tree_solve one after the other. With `again`
+    numbers as assemble_fast, mass_times, tree_factor and tree_solve one after the other (their
+    per-segment bodies are written out here again on purpose: as numba helpers shared with those kernels,
+    inlined or called, a run took 1.23 or 1.45-1.5 times as long, measured interleaved;
+    tests/simulation/test_tree.py holds the copies bitwise equal). With `again`
     (a corrector pass) only F is new: M xm is the mvh given and the factor the one in H and B (as
     assemble_fast's F and tree_solve); dj is then not read, nor xm used. Units as those; P, VP, AB, chi,
     chid, W, U scratch as theirs. Returns False if the matrix is not positive definite."""

@@ -80,7 +80,7 @@ def kernel_rows(genes, values: dict, damping_exponents=(0.0, 0.0)) -> np.ndarray
 
 def speeds(values: dict, damping_exponents=(0.0, 0.0)) -> np.ndarray:
     """Return the 7 study speeds [m/s] (NaN where diverged) at the fast path's default steps, every run
-    integrated to the end in whole steps (no periodic end, no coarse steps, every step factored: the fit's
+    integrated to the end in whole steps (no periodic end, no coarse steps: the fit's
     difference quotients want smooth speeds; as evaluate_batch(..., periodic=False))."""
     p = kernel_rows(study_genes(), values, damping_exponents)
     n_steps, h = fast.default_steps(p, 10.0)
