@@ -22,7 +22,8 @@ dampers) are diagonal in joint coordinates and taken implicitly, so the stiffest
   ringing acts on the swimming through the nonlinear fluid forces, so it is resolved in time, but only
   while it lasts: for RING_WINDOW decay times 1/(ζ1 ω1) after each event the whole steps are cut
   into k equal sub-steps (h ω_d / k <= RING_STEP_RAD), taken with BDF3, in stages of longer
-  sub-steps as the ringing decays (RING_STAGES), then grow back; the window's other sub-steps take no
+  sub-steps as the ringing decays (RING_STAGES; the window ends early where a stage's sub-step reaches
+  the whole step), then grow back; the window's other sub-steps take no
   corrector pass (WINDOW_CORRECTIONS).
 - Settle windows: an overdamped fin (ζ1 >= 1) whips and creeps back after every event; for slow drives
   (fewer than SETTLE_MAX_PERIODS periods in the run), the same machinery resolves both (SETTLE_*).
@@ -134,9 +135,13 @@ COARSE_RING_RAD = 0.1
 
 #: ... in stages: (share of the window, sub-step multiple) each; the ringing's amplitude falls by e per
 #: decay time, and the error a sub-step leaves on it grows with the sub-step, so later stages of the
-#: window take longer sub-steps (κ for each, see bdf3_damping_factor); ((1, 1),): one stage of equal sub-steps
-#: (one decay time each at 1x and 2x, then three at 4x; before: 1.5, 1.5 and 2 with RING_STEP_RAD 0.25)
-RING_STAGES = ((1.0, 1), (1.0, 2), (3.0, 4))
+#: window take longer sub-steps (κ for each, see bdf3_damping_factor); ((1, 1),): one stage of equal sub-steps;
+#: a stage whose sub-step comes to the whole step (k / multiple <= 1) ends the window there
+#: (one decay time each at 1x and 2x, half a one at 4x, then one at 8x and one and a half at 16x: a fin cut into
+#: k <= 8 sub-steps returns to whole steps 2.5 decay times after the event, the ringing down to e^-2.5 = 8 %,
+#: one with k <= 16 after 3.5; docs/model.md, section 8, item 12: 7 % fewer systems for the tank model, its
+#: random check as accurate; before: 1, 1 and 3 at 1x, 2x and 4x, and 1.5, 1.5 and 2 with RING_STEP_RAD 0.25)
+RING_STAGES = ((1.0, 1), (1.0, 2), (0.5, 4), (1.0, 8), (1.5, 16))
 RING_STAGES_TOTAL = sum(s[0] for s in RING_STAGES)
 #: ... a later stage only where BDF3's damping of the ringing at its sub-step needs at most this
 #: correction κ (bdf3_damping_factor): beyond it (e.g. 0.8 rad per sub-step at ζ1 <= 0.15) BDF3 is close

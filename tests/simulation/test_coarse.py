@@ -156,10 +156,17 @@ def test_ringing_windows_come_in_stages_with_longer_sub_steps_as_the_ringing_dec
     k0 = int(fast.ring_substeps(prow, fast.default_step_s(prow))[0])
     assert ks[0] == k0 > 1 and all(a >= b for a, b in zip(ks, ks[1:])) and ks[-1] < ks[0]
     assert stages[-1][2] == pytest.approx(fast.RING_WINDOW)
+    # its 8x stage comes to the whole step: the window ends there, 2.5 decay times after the event (the
+    # ringing down to e^-2.5), not after RING_WINDOW
+    j = ks.index(1)
+    assert fast.RING_STAGES[j][1] == 8 and stages[j - 1][2] == pytest.approx(2.5) and 2.5 < fast.RING_WINDOW
     zeta = fast.fin_first_mode(prow)[1][0]
     w1 = fast.fin_first_mode(prow)[0][0]
     h = fast.default_step_s(prow)[0]
     for k, kappa, _end in stages:
+        if k == 1:
+            assert kappa == 1.0  # whole steps, after the window: the fin's own dampers
+            continue
         # each stage's κ makes BDF3 damp the first mode per sub-step as the exact solution does
         assert kappa == pytest.approx(fast.bdf3_damping_factor(h / k * w1 * math.sqrt(1 - zeta ** 2), zeta), rel=1e-12)
         assert 1.0 <= kappa <= fast.RING_KAPPA_MAX
@@ -173,9 +180,12 @@ def test_ringing_windows_come_in_stages_with_longer_sub_steps_as_the_ringing_dec
 
 def test_staged_windows_agree_with_every_step_quartered_for_ringing_fins():
     """The later stages' longer sub-steps leave the speed where every step quartered puts it (the
-    quartered run's windows take 4x finer sub-steps in every stage) within 0.3 %."""
+    quartered run's windows take 4x finer sub-steps in every stage, and last longer) within 0.3 %: the
+    bench's design #8 (its window ends 2.5 decay times after each event) and #10 (2 sub-steps per whole
+    step at the 8x stage, to 3.5 decay times)."""
     tank = MODELS["tank"].params
-    genes = np.array([(1.70, 0.57, 0.028, 0.0034, 0.024), (4.92, 0.31, 0.0229, 0.0038, 0.0499)])
+    genes = np.array([(1.70, 0.57, 0.028, 0.0034, 0.024), (4.92, 0.31, 0.0229, 0.0038, 0.0499),
+                      (1.170751, 0.218464, 0.026473, 0.00497, 0.075129)])
     prows = derived_parameters(genes, tank)
     h, n, k, c = fast.refined_steps(prows, 10.0)
     staged, d1 = fast.speeds_serial(prows, h, n, k, coarse_m=c)
