@@ -139,8 +139,8 @@ COARSE_RING_RAD = 0.1
 #: a stage whose sub-step comes to the whole step (k / multiple <= 1) ends the window there
 #: (one decay time each at 1x and 2x, half a one at 4x, then one at 8x and one and a half at 16x: a fin cut into
 #: k <= 8 sub-steps returns to whole steps 2.5 decay times after the event, the ringing down to e^-2.5 = 8 %,
-#: one with k <= 16 after 3.5; docs/model.md, section 8, item 12: 7 % fewer systems for the tank model, its
-#: random check as accurate; before: 1, 1 and 3 at 1x, 2x and 4x, and 1.5, 1.5 and 2 with RING_STEP_RAD 0.25)
+#: one with k <= 16 after 3.5; docs/model.md, section 8, item 12: 6 % fewer systems for the tank model than the
+#: old stages with the same κ, its random check as accurate; before: 1, 1 and 3 at 1x, 2x and 4x, and 1.5, 1.5 and 2 with RING_STEP_RAD 0.25)
 RING_STAGES = ((1.0, 1), (1.0, 2), (0.5, 4), (1.0, 8), (1.5, 16))
 RING_STAGES_TOTAL = sum(s[0] for s in RING_STAGES)
 #: ... a later stage only where BDF3's damping of the ringing at its sub-step needs at most this
@@ -279,28 +279,75 @@ def _first_mode(p):
 
 
 @njit(cache=True)
-def _bdf3_root(z):
-    """Return the principal root ξ ≈ e^z of BDF3's characteristic polynomial for y' = λy, z = hλ."""
+def _bdf3_slowest_root(z):
+    """Return the largest modulus |ξ| [-] of the three roots of BDF3's characteristic polynomial
+    (11/6 − z) ξ³ − 3 ξ² + 3/2 ξ − 1/3 for y' = λy, z = hλ: how much of the slowest of its numerical
+    modes a step keeps. Near the origin that is the principal root ξ ≈ e^z; beyond about 0.9 rad of
+    a lightly damped oscillation per step a spurious root is the slower one. One root by Newton from
+    e^z, the other two from the deflated quadratic, both polished by Newton on the cubic."""
+    a = 11.0 / 6.0 - z
+    b = -3.0 / a
+    c = 1.5 / a
+    d = -1.0 / (3.0 * a)
+    roots = np.empty(3, dtype=np.complex128)
     xi = np.exp(z)
-    for _ in range(20):
-        f = (11.0 / 6.0 - z) * xi ** 3 - 3.0 * xi ** 2 + 1.5 * xi - 1.0 / 3.0
-        df = 3.0 * (11.0 / 6.0 - z) * xi ** 2 - 6.0 * xi + 1.5
-        xi = xi - f / df
-    return xi
+    for k in range(3):
+        if k == 1:
+            # ξ³ + bξ² + cξ + d = (ξ − r)(ξ² + pξ + q)
+            r = roots[0]
+            pp = b + r
+            qq = c + r * pp
+            disc = np.sqrt(pp * pp - 4.0 * qq)
+            roots[1] = 0.5 * (-pp + disc)
+            roots[2] = 0.5 * (-pp - disc)
+        if k > 0:
+            xi = roots[k]
+        for _ in range(60):
+            df = (3.0 * xi + 2.0 * b) * xi + c
+            if df == 0.0:
+                break
+            step = (((xi + b) * xi + c) * xi + d) / df
+            xi = xi - step
+            if abs(step) <= 1e-15 * abs(xi):
+                break
+        roots[k] = xi
+    return max(abs(roots[0]), abs(roots[1]), abs(roots[2]))
+
+
+@njit(cache=True)
+def _bdf3_decay_excess(theta, zeta, kappa):
+    """Return −ln|ξ|max − ζθ [-]: how much more BDF3 damps per step of theta radians an oscillator with
+    the damping ratio κζ than the exact solution does one with ζ (negative: BDF3 keeps too much)."""
+    ze = kappa * zeta
+    z = complex(-ze, math.sqrt(max(1.0 - ze * ze, 0.0))) * theta
+    return -math.log(_bdf3_slowest_root(z)) - zeta * theta
 
 
 @njit(cache=True)
 def bdf3_damping_factor(theta, zeta):
     """Return κ [-] such that BDF3 with the damping ratio κ ζ, at a step of theta = h ω radians of an
-    oscillator x'' + 2ζω x' + ω² x = 0, decays per step as the exact solution with ζ does (BDF3 is
-    slightly anti-dissipative near the imaginary axis: κ > 1, e.g. 1.011 at theta 0.2, ζ 0.169)."""
-    target = zeta * theta  # exact decay per step: e^{-ζ ω h}
-    z_eff = zeta
-    for _ in range(8):
-        lam = complex(-z_eff, math.sqrt(max(1.0 - z_eff * z_eff, 0.0))) * theta
-        decay = -math.log(abs(_bdf3_root(lam)))
-        z_eff *= target / decay
-    return z_eff / zeta
+    oscillator x'' + 2ζω x' + ω² x = 0, decays per step as the exact solution with ζ does: the slowest of
+    its numerical modes (_bdf3_slowest_root) loses e^{-ζ θ} per step. BDF3 is slightly anti-dissipative
+    near the imaginary axis: κ > 1, e.g. 1.011 at theta 0.2, ζ 0.169, 1.6 at 0.9 rad and ζ 0.29.
+    Bisection on κ in [0.01, 0.999 / ζ] (the excess damping grows with κ); NaN where no κ there does it
+    (e.g. 2.8 rad at ζ 0.29, where the spurious roots alone keep more than the exact decay)."""
+    lo = 0.01
+    hi = 0.999 / zeta
+    if not (zeta > 0.0 and theta > 0.0) or hi <= lo:
+        return np.nan
+    f_lo = _bdf3_decay_excess(theta, zeta, lo)
+    f_hi = _bdf3_decay_excess(theta, zeta, hi)
+    if f_lo > 0.0 or f_hi < 0.0:
+        return np.nan
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if _bdf3_decay_excess(theta, zeta, mid) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-14 * hi:
+            break
+    return 0.5 * (lo + hi)
 
 
 @njit(cache=True)
@@ -404,6 +451,8 @@ def _ring_stage_table(h, k, w1, zeta):
         # joint dampers scaled so that the first mode decays per step as it truly does
         if stage_k[j] > 1 and 0.0 < zeta < 1.0:
             stage_kappa[j] = bdf3_damping_factor(h / stage_k[j] * wd, zeta)
+            if j == 0 and not math.isfinite(stage_kappa[0]):
+                stage_kappa[0] = 1.0  # (no κ makes BDF3 decay as the fin does: the fin's own dampers)
         if j > 0 and not (1.0 <= stage_kappa[j] <= RING_KAPPA_MAX):
             # BDF3 close to its instability near the imaginary axis (a lightly damped fin at a long
             # sub-step): keep the previous stage's sub-step

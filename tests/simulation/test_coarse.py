@@ -173,16 +173,19 @@ def test_ringing_windows_come_in_stages_with_longer_sub_steps_as_the_ringing_dec
     # a lightly damped fin: where BDF3 would need κ > RING_KAPPA_MAX the stage keeps the sub-step before
     light = _row((2.5, 0.55, 0.025, 0.008, 0.05), tank.with_values(fin_damping_ratio=0.05))
     st = fast.ring_stages(light)
-    assert any(a[0] == b[0] for a, b in zip(st, st[1:])) and all(1.0 <= s[1] <= fast.RING_KAPPA_MAX for s in st)
+    assert any(a[0] == b[0] > 1 for a, b in zip(st, st[1:])) and all(1.0 <= s[1] <= fast.RING_KAPPA_MAX for s in st)
+    # the bench's design #10 (k = 10): its 8x stage (2 sub-steps, ~1.65 rad each) would need κ ≈ 2.9, so it
+    # keeps the 4x stage's 5 sub-steps, and its 16x stage comes to the whole step: the window ends at 3.5
+    st10 = fast.ring_stages(_row((1.170751, 0.218464, 0.026473, 0.00497, 0.075129), tank))
+    assert [s[0] for s in st10] == [10, 5, 5, 5, 1] and st10[3][2] == pytest.approx(3.5)
     # the overdamped default model has no ringing windows (and at this 0.46-Hz drive no settle windows)
     assert [s[0] for s in fast.ring_stages(_row(SLOW_SMALL))] == [1] * len(fast.RING_STAGES)
 
 
 def test_staged_windows_agree_with_every_step_quartered_for_ringing_fins():
     """The later stages' longer sub-steps leave the speed where every step quartered puts it (the
-    quartered run's windows take 4x finer sub-steps in every stage, and last longer) within 0.3 %: the
-    bench's design #8 (its window ends 2.5 decay times after each event) and #10 (2 sub-steps per whole
-    step at the 8x stage, to 3.5 decay times)."""
+    quartered run's windows take 4x finer sub-steps in every stage) within 0.3 %: the bench's designs #8
+    (its window ends 2.5 decay times after each event), the 4.92-Hz fin and #10 (to 3.5)."""
     tank = MODELS["tank"].params
     genes = np.array([(1.70, 0.57, 0.028, 0.0034, 0.024), (4.92, 0.31, 0.0229, 0.0038, 0.0499),
                       (1.170751, 0.218464, 0.026473, 0.00497, 0.075129)])

@@ -1,6 +1,7 @@
 """Fast path against the Radau reference, step convergence, the batch API, calibration and paper claims."""
 
 import concurrent.futures
+import math
 import multiprocessing
 
 import numpy as np
@@ -145,6 +146,36 @@ def test_power_of_the_named_designs_is_p_max_times_pwr():
     for d in NAMED_DESIGNS.values():
         assert simulate(d, duration_s=0.5).power_w == pytest.approx(0.24 * d.pwr)
     assert simulate(get_design("best_speed"), duration_s=0.5).power_w == pytest.approx(0.120, abs=0.010)
+
+
+def test_bdf3_damping_factor_follows_the_slowest_of_bdf3s_roots_at_long_steps():
+    """κ against an independent solve: numpy's roots of BDF3's characteristic polynomial, the slowest of
+    the three (beyond ~0.9 rad per step a spurious root decays more slowly than the principal one), and
+    κ found by scanning and brentq; NaN exactly where no κ in [0.01, 0.999/ζ] exists."""
+    from scipy.optimize import brentq
+
+    def slowest(theta, ze):
+        z = complex(-ze, math.sqrt(1.0 - ze * ze)) * theta
+        return np.max(np.abs(np.roots([11.0 / 6.0 - z, -3.0, 1.5, -1.0 / 3.0])))
+
+    checked = nan = 0
+    for zeta in (0.05, 0.17, 0.29, 0.5):
+        for theta in (0.2, 0.35, 0.7, 0.9, 1.0, 1.4, 1.75, 2.8, 5.6):
+            f = lambda k: slowest(theta, k * zeta) - math.exp(-zeta * theta)
+            ks = np.linspace(0.01, 0.999 / zeta, 400)
+            vals = [f(k) for k in ks]
+            roots = [brentq(f, a, b, xtol=1e-14) for a, b, fa, fb in zip(ks, ks[1:], vals, vals[1:]) if fa * fb < 0]
+            kappa = fast.bdf3_damping_factor(theta, zeta)
+            assert len(roots) <= 1
+            if roots:
+                assert kappa == pytest.approx(roots[0], rel=1e-9)
+                checked += 1
+            else:
+                assert math.isnan(kappa)
+                nan += 1
+    assert checked > 20 and nan > 0
+    # the fixed-point iteration on the principal root this replaced gave 1.18 here, inside [1, 1.6]
+    assert fast.bdf3_damping_factor(1.4, 0.29) == pytest.approx(2.445, abs=1e-3) and 2.445 > fast.RING_KAPPA_MAX
 
 
 @pytest.mark.parametrize("theta,zeta", [(0.2, 0.169), (0.2, 0.05), (0.1, 0.3), (0.3, 0.5)])
