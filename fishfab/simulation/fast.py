@@ -282,8 +282,8 @@ def _first_mode(p):
 def _bdf3_slowest_root(z):
     """Return the largest modulus |ξ| [-] of the three roots of BDF3's characteristic polynomial
     (11/6 − z) ξ³ − 3 ξ² + 3/2 ξ − 1/3 for y' = λy, z = hλ: how much of the slowest of its numerical
-    modes a step keeps. Near the origin that is the principal root ξ ≈ e^z; beyond about 0.9 rad of
-    a lightly damped oscillation per step a spurious root is the slower one. One root by Newton from
+    modes a step keeps: the principal root ξ ≈ e^z for light effective damping (κζ up to ~0.46 at up to
+    3 rad per step), a spurious one for heavier. One root by Newton from
     e^z, the other two from the deflated quadratic, both polished by Newton on the cubic."""
     a = 11.0 / 6.0 - z
     b = -3.0 / a
@@ -328,9 +328,10 @@ def bdf3_damping_factor(theta, zeta):
     """Return κ [-] such that BDF3 with the damping ratio κ ζ, at a step of theta = h ω radians of an
     oscillator x'' + 2ζω x' + ω² x = 0, decays per step as the exact solution with ζ does: the slowest of
     its numerical modes (_bdf3_slowest_root) loses e^{-ζ θ} per step. BDF3 is slightly anti-dissipative
-    near the imaginary axis: κ > 1, e.g. 1.011 at theta 0.2, ζ 0.169, 1.6 at 0.9 rad and ζ 0.29.
-    Bisection on κ in [0.01, 0.999 / ζ] (the excess damping grows with κ); NaN where no κ there does it
-    (e.g. 2.8 rad at ζ 0.29, where the spurious roots alone keep more than the exact decay)."""
+    near the imaginary axis: κ > 1, e.g. 1.011 at theta 0.2, ζ 0.169, 1.66 at 0.9 rad and ζ 0.29.
+    Bisection on κ in [0.01, 0.999 / ζ] (the excess damping grows with κ, except around 0.7 rad for
+    ζ 0.85-0.92, where it finds one root or none); NaN where the bracket holds none (e.g. 2.8 rad at
+    ζ 0.29, or any theta for ζ >= 0.99, whose κ would put κζ past 0.999)."""
     lo = 0.01
     hi = 0.999 / zeta
     if not (zeta > 0.0 and theta > 0.0) or hi <= lo:
@@ -440,7 +441,6 @@ def _ring_stage_table(h, k, w1, zeta):
     stage_k = np.ones(n_stages, dtype=np.int64)
     stage_kappa = np.ones(n_stages)
     stage_end = np.zeros(n_stages)
-    wd = w1 * math.sqrt(max(1.0 - zeta * zeta, 0.0))
     acc = 0.0
     for j in range(n_stages):
         acc += RING_STAGES[j][0]
@@ -450,9 +450,9 @@ def _ring_stage_table(h, k, w1, zeta):
         # first mode at 0.2 rad per step, ζ1 0.17; 4 % at ζ1 0.05): the windows' BDF3 sub-steps use
         # joint dampers scaled so that the first mode decays per step as it truly does
         if stage_k[j] > 1 and 0.0 < zeta < 1.0:
-            stage_kappa[j] = bdf3_damping_factor(h / stage_k[j] * wd, zeta)
+            stage_kappa[j] = bdf3_damping_factor(h / stage_k[j] * w1, zeta)  # (θ = h ω1: ω_d = ω1 √(1 − ζ1²) inside)
             if j == 0 and not math.isfinite(stage_kappa[0]):
-                stage_kappa[0] = 1.0  # (no κ makes BDF3 decay as the fin does: the fin's own dampers)
+                stage_kappa[0] = 1.0  # (no κ in bisection's bracket, e.g. ζ1 >= 0.99: the fin's own dampers)
         if j > 0 and not (1.0 <= stage_kappa[j] <= RING_KAPPA_MAX):
             # BDF3 close to its instability near the imaginary axis (a lightly damped fin at a long
             # sub-step): keep the previous stage's sub-step
@@ -672,10 +672,11 @@ def run(p, h, n_steps, record_every, rec_q, rec_v, q0, ring_k=0, periodic_tol=0.
                 stage += 1
             if stage_k[stage] > 1:
                 h_new = h / stage_k[stage]
-                if cap == h_ring and h_new <= MAX_STEP_RATIO * h_ring:
-                    cap = h_new  # (a longer jump, a settle window's: the sub-steps grow to it by EVENT_STEP_GROWTH)
-                h_ring = h_new
-                n_ring = 0
+                if h_new != h_ring:  # (a stage κ refused keeps the sub-step: BDF3 goes on, no restart)
+                    if cap == h_ring and h_new <= MAX_STEP_RATIO * h_ring:
+                        cap = h_new  # (a longer jump, a settle window's: the sub-steps grow to it by EVENT_STEP_GROWTH)
+                    h_ring = h_new
+                    n_ring = 0
                 for i in range(n):
                     Cw[i] = stage_kappa[stage] * C[i]
             else:

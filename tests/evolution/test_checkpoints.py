@@ -228,7 +228,7 @@ def test_format_1_run_folders_cannot_be_resumed_and_their_pickles_are_never_read
 
 def test_unreadable_checkpoint_whose_hash_matches_is_a_clear_error(partial_run, tmp_path, capsys):
     run = _copy(partial_run, tmp_path)
-    garbage = os.urandom(300)
+    garbage = b"G" + os.urandom(299)  # (a first byte 0x80 would be a pickle: refused with its own message)
     entry = runs.load_manifest(run)["replicates"][0]
     (run / entry["checkpoint"]).write_bytes(garbage)
     _edit_manifest(run, lambda m: m["replicates"][0].update(checkpoint_sha256=runs.sha256_hex(garbage)))

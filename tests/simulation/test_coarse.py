@@ -168,7 +168,7 @@ def test_ringing_windows_come_in_stages_with_longer_sub_steps_as_the_ringing_dec
             assert kappa == 1.0  # whole steps, after the window: the fin's own dampers
             continue
         # each stage's κ makes BDF3 damp the first mode per sub-step as the exact solution does
-        assert kappa == pytest.approx(fast.bdf3_damping_factor(h / k * w1 * math.sqrt(1 - zeta ** 2), zeta), rel=1e-12)
+        assert kappa == pytest.approx(fast.bdf3_damping_factor(h / k * w1, zeta), rel=1e-12)  # θ = h ω1
         assert 1.0 <= kappa <= fast.RING_KAPPA_MAX
     # a lightly damped fin: where BDF3 would need κ > RING_KAPPA_MAX the stage keeps the sub-step before
     light = _row((2.5, 0.55, 0.025, 0.008, 0.05), tank.with_values(fin_damping_ratio=0.05))
