@@ -279,39 +279,37 @@ def _first_mode(p):
 
 
 @njit(cache=True)
+def _polish_cubic_root(xi, b, c, d):
+    """Return the root of the monic cubic ξ³ + bξ² + cξ + d that Newton's method reaches from xi."""
+    for _ in range(60):
+        df = (3.0 * xi + 2.0 * b) * xi + c
+        if df == 0.0:
+            break
+        step = (((xi + b) * xi + c) * xi + d) / df
+        xi = xi - step
+        if abs(step) <= 1e-15 * abs(xi):
+            break
+    return xi
+
+
+@njit(cache=True)
 def _bdf3_slowest_root(z):
     """Return the largest modulus |ξ| [-] of the three roots of BDF3's characteristic polynomial
     (11/6 − z) ξ³ − 3 ξ² + 3/2 ξ − 1/3 for y' = λy, z = hλ: how much of the slowest of its numerical
     modes a step keeps: the principal root ξ ≈ e^z for light effective damping (κζ up to ~0.46 at up to
-    3 rad per step), a spurious one for heavier. One root by Newton from
-    e^z, the other two from the deflated quadratic, both polished by Newton on the cubic."""
+    3 rad per step), a spurious one for heavier. One root by Newton from e^z, the other two from the
+    deflated quadratic, both polished by Newton on the cubic."""
     a = 11.0 / 6.0 - z
     b = -3.0 / a
     c = 1.5 / a
     d = -1.0 / (3.0 * a)
-    roots = np.empty(3, dtype=np.complex128)
-    xi = np.exp(z)
-    for k in range(3):
-        if k == 1:
-            # ξ³ + bξ² + cξ + d = (ξ − r)(ξ² + pξ + q)
-            r = roots[0]
-            pp = b + r
-            qq = c + r * pp
-            disc = np.sqrt(pp * pp - 4.0 * qq)
-            roots[1] = 0.5 * (-pp + disc)
-            roots[2] = 0.5 * (-pp - disc)
-        if k > 0:
-            xi = roots[k]
-        for _ in range(60):
-            df = (3.0 * xi + 2.0 * b) * xi + c
-            if df == 0.0:
-                break
-            step = (((xi + b) * xi + c) * xi + d) / df
-            xi = xi - step
-            if abs(step) <= 1e-15 * abs(xi):
-                break
-        roots[k] = xi
-    return max(abs(roots[0]), abs(roots[1]), abs(roots[2]))
+    r1 = _polish_cubic_root(np.exp(z), b, c, d)
+    # ξ³ + bξ² + cξ + d = (ξ − r1)(ξ² + pξ + q)
+    pp = b + r1
+    disc = np.sqrt(pp * pp - 4.0 * (c + r1 * pp))
+    r2 = _polish_cubic_root(0.5 * (-pp + disc), b, c, d)
+    r3 = _polish_cubic_root(0.5 * (-pp - disc), b, c, d)
+    return max(abs(r1), abs(r2), abs(r3))
 
 
 @njit(cache=True)

@@ -150,8 +150,8 @@ def test_power_of_the_named_designs_is_p_max_times_pwr():
 
 def test_bdf3_damping_factor_follows_the_slowest_of_bdf3s_roots_at_long_steps():
     """κ against an independent solve: numpy's roots of BDF3's characteristic polynomial, the slowest of
-    the three (beyond ~0.9 rad per step a spurious root decays more slowly than the principal one), and
-    κ found by scanning and brentq; NaN exactly where no κ in [0.01, 0.999/ζ] exists."""
+    the three (the principal root for light effective damping, a spurious one for heavier), and κ found
+    by scanning and brentq; NaN exactly where no κ in [0.01, 0.999/ζ] exists."""
     from scipy.optimize import brentq
 
     def slowest(theta, ze):
